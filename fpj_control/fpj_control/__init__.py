@@ -1,0 +1,3 @@
+"""Model-predictive force and temperature control of friction press joining."""
+
+from __future__ import annotations

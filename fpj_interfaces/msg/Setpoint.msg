@@ -1,0 +1,4 @@
+# A set-point sent to a controller (e.g. the feed-forward T_F set-point).
+std_msgs/Header header
+string source                   # node that produced it
+float64 value                   # degC for temperature, N for force

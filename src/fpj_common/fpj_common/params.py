@@ -1,0 +1,99 @@
+"""Declaring and validating node parameters with ranges and descriptions.
+
+A node lists its parameters as :class:`ParamSpec` rows, declares them with
+:func:`declare_parameters` and hands a ``build`` function that turns a complete set of values
+into the core's frozen config (raising ``ValueError`` with a readable message when the set is
+inconsistent, e.g. ``n_c > n_p``). :func:`declare_parameters` then rejects any live change
+that ``build`` refuses, and calls ``apply`` with the new config when it is accepted.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Any, TypeVar
+
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    SetParametersResult,
+)
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+
+T = TypeVar("T")
+
+
+@dataclass(frozen=True)
+class ParamSpec:
+    """One parameter: name, default (its type fixes the ROS type), description, range."""
+
+    name: str
+    default: Any
+    description: str
+    min: float | None = None
+    max: float | None = None
+    read_only: bool = False
+
+    def descriptor(self) -> ParameterDescriptor:
+        """The ROS descriptor; rclpy enforces the range on every set."""
+        desc = ParameterDescriptor(description=self.description, read_only=self.read_only)
+        if self.min is not None and self.max is not None:
+            if isinstance(self.default, bool):
+                pass
+            elif isinstance(self.default, int):
+                desc.integer_range = [
+                    IntegerRange(from_value=int(self.min), to_value=int(self.max), step=1)
+                ]
+            elif isinstance(self.default, float):
+                desc.floating_point_range = [
+                    FloatingPointRange(from_value=float(self.min), to_value=float(self.max))
+                ]
+        return desc
+
+
+def declare_parameters(
+    node: Node,
+    specs: Sequence[ParamSpec],
+    build: Callable[[dict[str, Any]], T],
+    apply: Callable[[T], None],
+) -> T:
+    """Declare ``specs`` on ``node``, validate the start values and every live change.
+
+    Args:
+        node: the node.
+        specs: the parameters.
+        build: values by name -> config; raises ``ValueError`` when they are inconsistent.
+        apply: takes an accepted config (called for live changes only).
+
+    Returns:
+        The config built from the start values.
+
+    Raises:
+        ValueError: the start values (defaults or a parameter file) are inconsistent.
+    """
+    for spec in specs:
+        node.declare_parameter(spec.name, spec.default, spec.descriptor())
+    names = [spec.name for spec in specs]
+
+    def current() -> dict[str, Any]:
+        return {name: node.get_parameter(name).value for name in names}
+
+    config = build(current())
+
+    def on_set(params: list[Parameter]) -> SetParametersResult:
+        values = current()
+        for param in params:
+            if param.name in values:
+                values[param.name] = param.value
+        try:
+            new_config = build(values)
+        except ValueError as exc:
+            node.get_logger().warning(f"rejected parameter change: {exc}")
+            return SetParametersResult(successful=False, reason=str(exc))
+        apply(new_config)
+        return SetParametersResult(successful=True)
+
+    node.add_on_set_parameters_callback(on_set)
+    return config

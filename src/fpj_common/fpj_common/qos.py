@@ -1,0 +1,33 @@
+"""Named QoS profiles of the fpj graph.
+
+Every stream is reliable: the weld recorder must not lose a sample, and the sensor rates
+(blocks at the machine tick) are low enough that reliable delivery costs nothing here.
+"""
+
+from __future__ import annotations
+
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+#: sensor blocks (force/torque, tool temperature, axis state): deep enough for 10 s at 50 Hz
+SENSOR = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=500, reliability=ReliabilityPolicy.RELIABLE
+)
+#: commands to the machine
+COMMAND = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=50, reliability=ReliabilityPolicy.RELIABLE
+)
+#: weld status and events: late joiners get the last ones
+STATUS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=50,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
+#: controller diagnostics, thermal estimates, set-points, lock-step acks
+DIAGNOSTICS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=200, reliability=ReliabilityPolicy.RELIABLE
+)
+#: /clock as published by the machine (readable by reliable and best-effort subscribers)
+CLOCK = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE
+)
