@@ -24,6 +24,9 @@ setup(
     description="fpj tooling: weld recorder, bag CLI, in-process graph runner, main job.",
     license="Apache-2.0",
     entry_points={
-        "console_scripts": [],
+        "console_scripts": [
+            "fpj-bag = fpj_bringup.cli:main",
+            "weld_recorder = fpj_bringup.weld_recorder_node:main",
+        ],
     },
 )

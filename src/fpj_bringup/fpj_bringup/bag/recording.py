@@ -1,0 +1,225 @@
+"""The weld recorder's logic without ROS: topic selection and one bag per weld.
+
+The recorder node feeds every received message (raw CDR bytes, log time = node clock) to
+:meth:`WeldRecording.record` and every WeldStatus (decoded: weld id, phase, job, outcome) to
+:meth:`WeldRecording.status` *before* recording its bytes. A bag opens when a weld enters
+PLUNGE (a new weld id, or the first PLUNGE after DONE / ABORTED). After the DONE / ABORTED
+status the bag stays open for ``close_delay_s`` of wall time and takes every message whose log
+time is not later than that status (DDS does not order across topics: the last sensor blocks of
+the weld may be taken after the status); then :meth:`WeldRecording.tick` closes it. Messages
+of the same log time as the opening status (the rest of that machine tick) are kept in a short
+pre-roll buffer and written first. Write errors never propagate: they are reported through
+``on_error`` and counted in ``dropped``.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import time
+from collections import deque
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from datetime import UTC, datetime
+from fnmatch import fnmatchcase
+from pathlib import Path
+from typing import Any
+
+from rosbags.interfaces import Qos
+
+from .errors import BagConfigError, BagError
+from .writer import Storage, WeldBagConfig, WeldBagWriter
+
+PHASE_PLUNGE, PHASE_DONE, PHASE_ABORTED = 1, 4, 5
+PHASE_NAMES = ("IDLE", "PLUNGE", "FEED", "WITHDRAW", "DONE", "ABORTED")
+
+
+def topic_selected(topic: str, include: Sequence[str], exclude: Sequence[str]) -> bool:
+    """Whether ``topic`` matches an include glob and no exclude glob (``*`` spans ``/``)."""
+    return any(fnmatchcase(topic, p) for p in include) and not any(
+        fnmatchcase(topic, p) for p in exclude
+    )
+
+
+@dataclass(frozen=True)
+class RecorderConfig:
+    """Recorder settings (the node's parameters)."""
+
+    output_dir: Path
+    storage: Storage = Storage.MCAP
+    include: tuple[str, ...] = ("/fpj/**",)
+    exclude: tuple[str, ...] = ()
+    flush_interval_s: float = 0.25
+    pre_roll_s: float = 0.0
+    close_delay_s: float = 1.0
+
+    def __post_init__(self) -> None:
+        """Validate (raises BagConfigError, a ValueError)."""
+        object.__setattr__(self, "output_dir", Path(self.output_dir))
+        object.__setattr__(self, "include", tuple(self.include))
+        object.__setattr__(self, "exclude", tuple(self.exclude))
+        if not self.include:
+            msg = "include must name at least one topic pattern"
+            raise BagConfigError(msg)
+        if not (math.isfinite(self.pre_roll_s) and 0.0 <= self.pre_roll_s <= 10.0):
+            msg = f"pre_roll_s must lie in [0, 10], got {self.pre_roll_s}"
+            raise BagConfigError(msg)
+        if not (math.isfinite(self.close_delay_s) and 0.0 <= self.close_delay_s <= 60.0):
+            msg = f"close_delay_s must lie in [0, 60], got {self.close_delay_s}"
+            raise BagConfigError(msg)
+        self.bag_config()  # validates storage and flush interval
+
+    def bag_config(self) -> WeldBagConfig:
+        """The writer configuration."""
+        return WeldBagConfig(
+            self.output_dir, storage=self.storage, flush_interval_s=self.flush_interval_s
+        )
+
+
+@dataclass
+class _Pending:
+    topic: str
+    msgtype: str
+    log_time_ns: int
+    data: bytes
+    qos: tuple[Qos, ...]
+
+
+@dataclass
+class WeldRecording:
+    """Opens, feeds and closes one :class:`WeldBagWriter` per weld.
+
+    Args:
+        config: recorder settings.
+        on_error: called with a one-line message for every error (logging).
+        on_closed: called with the bag path when a bag was closed.
+        wall_clock: monotonic wall time in s (injectable for tests).
+    """
+
+    config: RecorderConfig
+    on_error: Callable[[str], None] = lambda _msg: None
+    on_closed: Callable[[Path], None] = lambda _path: None
+    wall_clock: Callable[[], float] = time.monotonic
+    writer: WeldBagWriter | None = None
+    recorded: dict[str, int] = field(default_factory=dict)
+    dropped: int = 0
+    _types: dict[str, tuple[str, tuple[Qos, ...]]] = field(default_factory=dict)
+    _pre_roll: deque[_Pending] = field(default_factory=deque)
+    _last_phase: int = -1
+    _closing: tuple[dict[str, Any], float, int] | None = None  # outcome, deadline, log time
+
+    def add_topic(self, topic: str, msgtype: str, qos: Sequence[Qos] = ()) -> None:
+        """Announce a subscribed topic (registered in every bag when its first message comes)."""
+        self._types[topic] = (msgtype, tuple(qos))
+
+    def status(
+        self,
+        *,
+        weld_id: str,
+        phase: int,
+        job: Mapping[str, Any],
+        log_time_ns: int,
+    ) -> None:
+        """A WeldStatus arrived (call before :meth:`record` of its bytes)."""
+        starting = phase == PHASE_PLUNGE and (
+            self.writer is None or self.writer.weld_id != weld_id
+        )
+        if phase == PHASE_PLUNGE and self._closing is not None:
+            self.close(self._closing[0])
+            starting = True
+        if starting:
+            if self.writer is not None:
+                self.close({"phase": "INTERRUPTED", "message": f"weld {weld_id} started"})
+            self._open(weld_id, job, log_time_ns)
+        elif self.writer is not None and job:
+            self.writer.set_job(job)
+        self._last_phase = phase
+
+    def record(self, topic: str, log_time_ns: int, data: bytes) -> None:
+        """A message arrived: write it into the open bag (or keep it in the pre-roll)."""
+        msgtype, qos = self._types.get(topic, ("", ()))
+        if not msgtype:
+            self._report(f"message on unannounced topic {topic} dropped")
+            return
+        item = _Pending(topic, msgtype, log_time_ns, data, qos)
+        if self.writer is None or (self._closing is not None and log_time_ns > self._closing[2]):
+            self._keep_pre_roll(item)
+            return
+        self._write(item)
+
+    def finished(self, outcome: Mapping[str, Any], *, log_time_ns: int) -> None:
+        """The status just recorded was DONE / ABORTED: close after ``close_delay_s``."""
+        if self.writer is not None and self._closing is None:
+            deadline = self.wall_clock() + self.config.close_delay_s
+            self._closing = (dict(outcome), deadline, log_time_ns)
+            if self.config.close_delay_s == 0.0:
+                self.tick()
+
+    def tick(self) -> None:
+        """Close a finished weld's bag once its close delay has passed (wall timer)."""
+        if self._closing is not None and self.wall_clock() >= self._closing[1]:
+            self.close(self._closing[0])
+
+    def flush(self) -> None:
+        """Flush the open bag (called periodically on a wall timer)."""
+        if self.writer is not None and self.writer.failed is None:
+            try:
+                self.writer.flush()
+            except BagError as exc:
+                self._report(str(exc))
+
+    def close(self, outcome: Mapping[str, Any] | None = None) -> Path | None:
+        """Close the open bag (also at shutdown); returns its path."""
+        writer, self.writer = self.writer, None
+        self._closing = None
+        if writer is None:
+            return None
+        try:
+            path = writer.close(outcome=outcome)
+        except BagError as exc:
+            self._report(str(exc))
+            return None
+        self.on_closed(path)
+        return path
+
+    # -- internals -----------------------------------------------------------------------
+    def _open(self, weld_id: str, job: Mapping[str, Any], log_time_ns: int) -> None:
+        writer = WeldBagWriter(
+            self.config.bag_config(), weld_id=weld_id, job=job, started=datetime.now(UTC)
+        )
+        try:
+            writer.open()
+        except BagError as exc:
+            self._report(f"weld {weld_id} not recorded: {exc}")
+            self._pre_roll.clear()
+            return
+        self.writer = writer
+        self.recorded = {}
+        horizon = log_time_ns - round(self.config.pre_roll_s * 1e9)
+        pending = [p for p in self._pre_roll if p.log_time_ns >= horizon]
+        self._pre_roll.clear()
+        for item in pending:
+            self._write(item)
+
+    def _keep_pre_roll(self, item: _Pending) -> None:
+        self._pre_roll.append(item)
+        horizon = item.log_time_ns - round(self.config.pre_roll_s * 1e9)
+        while self._pre_roll and self._pre_roll[0].log_time_ns < horizon:
+            self._pre_roll.popleft()
+
+    def _write(self, item: _Pending) -> None:
+        writer = self.writer
+        assert writer is not None
+        try:
+            writer.add_topic(item.topic, item.msgtype, qos=item.qos)
+            writer.write(item.topic, item.log_time_ns, item.data)
+        except BagError as exc:
+            self.dropped += 1
+            if self.dropped == 1 or self.dropped % 1000 == 0:
+                self._report(f"{exc} ({self.dropped} messages dropped)")
+            return
+        self.recorded[item.topic] = self.recorded.get(item.topic, 0) + 1
+
+    def _report(self, message: str) -> None:
+        with contextlib.suppress(Exception):
+            self.on_error(message)

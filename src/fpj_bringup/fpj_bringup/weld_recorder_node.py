@@ -1,0 +1,221 @@
+"""``weld_recorder``: one rosbag per weld of every fpj topic, raw CDR bytes as received.
+
+Thin node around :class:`fpj_bringup.bag.recording.WeldRecording`: it discovers topics
+(``include`` / ``exclude`` globs, default ``/fpj/**``) on a wall timer, subscribes with
+``raw=True`` and the QoS of ``fpj_common.qos``, and stamps every message with the node clock
+(sim time under ``use_sim_time``). See ``docs/recording.md``.
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rclpy.qos import QoSProfile
+from rclpy.serialization import deserialize_message
+from rosbags.interfaces import (
+    Qos,
+    QosDurability,
+    QosHistory,
+    QosLiveliness,
+    QosReliability,
+    QosTime,
+)
+
+from fpj_bringup.bag.recording import (
+    PHASE_NAMES,
+    RecorderConfig,
+    WeldRecording,
+    topic_selected,
+)
+from fpj_common import qos, topics
+from fpj_common.node_main import run_node
+from fpj_common.params import ParamSpec, declare_parameters
+from fpj_interfaces.msg import WeldStatus
+
+PARAMS = (
+    ParamSpec("output_dir", "bags", "folder receiving one bag folder per weld"),
+    ParamSpec("storage", "mcap", "bag storage: mcap or sqlite3"),
+    ParamSpec("include", ["/fpj/**"], "topic globs to record (* spans /)"),
+    ParamSpec("exclude", [""], "topic globs not to record"),
+    ParamSpec(
+        "flush_interval_s",
+        0.25,
+        "longest time between flushes (lost on SIGKILL)",
+        min=0.01,
+        max=60.0,
+    ),
+    ParamSpec(
+        "pre_roll_s",
+        0.0,
+        "also record messages this long before the PLUNGE status",
+        min=0.0,
+        max=10.0,
+    ),
+    ParamSpec(
+        "close_delay_s",
+        1.0,
+        "wall time a finished weld's bag stays open for late messages of its last tick",
+        min=0.0,
+        max=60.0,
+    ),
+    ParamSpec(
+        "discovery_period_s", 0.5, "wall time between topic discoveries", min=0.01, max=60.0
+    ),
+)
+SENSOR_TOPICS = {topics.FORCE_TORQUE, topics.TOOL_TEMPERATURE, topics.AXIS_STATE}
+COMMAND_TOPICS = {topics.SPINDLE_COMMAND, topics.PLUNGE_COMMAND}
+_ZERO = QosTime(0, 0)
+
+
+def get_message(msgtype: str) -> Any:
+    """Message class of ``pkg/msg/Type``."""
+    package, kind, name = msgtype.split("/")
+    return getattr(importlib.import_module(f"{package}.{kind}"), name)
+
+
+def profile_for(topic: str) -> QoSProfile:
+    """The ``fpj_common.qos`` profile of a topic."""
+    if topic == topics.WELD_STATUS:
+        return qos.STATUS
+    if topic in SENSOR_TOPICS:
+        return qos.SENSOR
+    if topic in COMMAND_TOPICS:
+        return qos.COMMAND
+    return qos.DIAGNOSTICS
+
+
+def to_bag_qos(profile: QoSProfile) -> Qos:
+    """Rclpy QoS profile -> the ``offered_qos_profiles`` entry of the bag."""
+    return Qos(
+        QosHistory[profile.history.name],
+        profile.depth,
+        QosReliability[profile.reliability.name],
+        QosDurability[profile.durability.name],
+        _ZERO,
+        _ZERO,
+        QosLiveliness.AUTOMATIC,
+        _ZERO,
+        False,
+    )
+
+
+def message_dict(msg: Any) -> dict[str, Any]:
+    """Flat JSON-safe dict of a message's fields (arrays as lists)."""
+    out: dict[str, Any] = {}
+    for name in msg.get_fields_and_field_types():
+        value = getattr(msg, name)
+        out[name] = (
+            list(value) if hasattr(value, "__len__") and not isinstance(value, str) else (value)
+        )
+    return out
+
+
+class WeldRecorder(Node):
+    """Records every selected topic into one bag per weld."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__("weld_recorder", **kwargs)
+        config = declare_parameters(self, PARAMS, self._build, self._apply)
+        self.recording = WeldRecording(
+            config, on_error=self.get_logger().error, on_closed=self._on_closed
+        )
+        self.closed_bags: list[str] = []
+        self._subs: dict[str, Any] = {}
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        period = float(self.get_parameter("discovery_period_s").value)
+        self.create_timer(period, self.discover, clock=steady)
+        self.create_timer(config.flush_interval_s, self._on_wall_timer, clock=steady)
+        self.discover()
+
+    @staticmethod
+    def _build(values: dict[str, Any]) -> RecorderConfig:
+        return RecorderConfig(
+            output_dir=values["output_dir"],
+            storage=values["storage"],
+            include=tuple(p for p in values["include"] if p),
+            exclude=tuple(p for p in values["exclude"] if p),
+            flush_interval_s=values["flush_interval_s"],
+            pre_roll_s=values["pre_roll_s"],
+            close_delay_s=values["close_delay_s"],
+        )
+
+    def _apply(self, config: RecorderConfig) -> None:
+        self.recording.config = config  # takes effect with the next bag
+
+    def _on_wall_timer(self) -> None:
+        self.recording.tick()
+        self.recording.flush()
+
+    def discover(self) -> None:
+        """Subscribe to new selected topics (one type per topic)."""
+        config = self.recording.config
+        for topic, types in self.get_topic_names_and_types():
+            if topic in self._subs or len(types) != 1:
+                continue
+            if not topic_selected(topic, config.include, config.exclude):
+                continue
+            try:
+                msg_class = get_message(types[0])
+            except (AttributeError, ModuleNotFoundError, ValueError) as exc:
+                self.get_logger().error(f"cannot record {topic} ({types[0]}): {exc}")
+                self._subs[topic] = None
+                continue
+            profile = profile_for(topic)
+            self.recording.add_topic(topic, types[0], [to_bag_qos(profile)])
+            self._subs[topic] = self.create_subscription(
+                msg_class, topic, self._callback(topic), profile, raw=True
+            )
+
+    def _callback(self, topic: str) -> Any:
+        def on_message(data: bytes) -> None:
+            now_ns = self.get_clock().now().nanoseconds
+            status = deserialize_message(data, WeldStatus) if topic == topics.WELD_STATUS else None
+            if status is not None:
+                self.recording.status(
+                    weld_id=status.weld_id,
+                    phase=status.phase,
+                    job=message_dict(status.job),
+                    log_time_ns=now_ns,
+                )
+            self.recording.record(topic, now_ns, data)
+            if status is not None and status.phase in (
+                WeldStatus.PHASE_DONE,
+                WeldStatus.PHASE_ABORTED,
+            ):
+                outcome = {"phase": PHASE_NAMES[status.phase], "message": status.message}
+                outcome.update(
+                    {
+                        k: int(getattr(status, k))
+                        for k in (
+                            "spindle_commands_clamped",
+                            "plunge_commands_clamped",
+                            "commands_non_finite",
+                            "watchdog_holds",
+                        )
+                    }
+                )
+                self.recording.finished(outcome, log_time_ns=now_ns)
+
+        return on_message
+
+    def _on_closed(self, path: Any) -> None:
+        self.closed_bags.append(str(path))
+        counts = ", ".join(f"{t}: {n}" for t, n in sorted(self.recording.recorded.items()))
+        self.get_logger().info(f"closed {path} ({counts})")
+
+    def destroy_node(self) -> None:
+        """Close an open bag (interrupted weld) before going."""
+        self.recording.close({"phase": "INTERRUPTED", "message": "recorder shut down"})
+        super().destroy_node()
+
+
+def main(args: list[str] | None = None) -> None:
+    """``ros2 run fpj_bringup weld_recorder``."""
+    run_node(WeldRecorder, args)
+
+
+if __name__ == "__main__":
+    main()
