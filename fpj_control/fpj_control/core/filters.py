@@ -1,0 +1,142 @@
+"""Sample blocks and the measurement filters of the controllers.
+
+A :class:`SampleBuffer` keeps the recent samples of one signal with their times. Its
+:meth:`SampleBuffer.window_mean` over the last ``window_s`` is used twice:
+
+* torque (and force): the mean over exactly one spindle revolution, ``60 / n`` s. A moving
+  average over one period has zeros at ``n/60`` Hz and all its harmonics, so the run-out
+  sinusoid (and any periodic run-out shape) cancels exactly while slow changes pass with a
+  lag of half a revolution;
+* tool temperature: a least-squares line over a short window ending at the newest valid
+  sample, evaluated there (:meth:`SampleBuffer.window_line`): noise is averaged, a ramp is
+  not delayed.
+
+Non-finite samples are kept out of every mean (the TMS marks invalid samples with NaN).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from fpj_control.errors import ControllerConfigError
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True, eq=False)
+class SampleBlock:
+    """Uniformly sampled values of one signal.
+
+    Attributes:
+        t_first_s: time of the first sample, s (sim time).
+        period_s: time between samples, s (> 0).
+        values: the samples (NaN = invalid sample).
+    """
+
+    t_first_s: float
+    period_s: float
+    values: FloatArray
+
+    def __post_init__(self) -> None:
+        """Convert ``values`` to a read-only float vector; check the period."""
+        if not (math.isfinite(self.period_s) and self.period_s > 0):
+            msg = f"period_s must be > 0, got {self.period_s}"
+            raise ControllerConfigError(msg)
+        vals = np.array(self.values, dtype=float).reshape(-1)
+        vals.setflags(write=False)
+        object.__setattr__(self, "values", vals)
+
+    @classmethod
+    def of(cls, t_first_s: float, period_s: float, values: ArrayLike) -> SampleBlock:
+        """A block from any sequence of values."""
+        return cls(float(t_first_s), float(period_s), np.asarray(values, dtype=float))
+
+    def times_s(self) -> FloatArray:
+        """The time of every sample, s."""
+        return self.t_first_s + self.period_s * np.arange(self.values.size)
+
+
+class SampleBuffer:
+    """The samples of the last ``history_s`` of one signal, with their times."""
+
+    def __init__(self, history_s: float) -> None:
+        """Create an empty buffer.
+
+        Args:
+            history_s: how much signal to keep, s (> 0; at least the longest window used).
+        """
+        if not (math.isfinite(history_s) and history_s > 0):
+            msg = f"history_s must be > 0, got {history_s}"
+            raise ControllerConfigError(msg)
+        self.history_s = history_s
+        self._t = np.zeros(0)
+        self._v = np.zeros(0)
+
+    def clear(self) -> None:
+        """Forget all samples."""
+        self._t = np.zeros(0)
+        self._v = np.zeros(0)
+
+    def add(self, blocks: SampleBlock | Iterable[SampleBlock]) -> None:
+        """Append blocks (a non-finite block time is ignored as a whole)."""
+        items = [blocks] if isinstance(blocks, SampleBlock) else list(blocks)
+        items = [b for b in items if math.isfinite(b.t_first_s) and b.values.size]
+        if not items:
+            return
+        t = np.concatenate([self._t, *(b.times_s() for b in items)])
+        v = np.concatenate([self._v, *(b.values for b in items)])
+        if np.any(np.diff(t) < 0):
+            order = np.argsort(t, kind="stable")
+            t, v = t[order], v[order]
+        keep = t >= t[-1] - self.history_s
+        self._t, self._v = t[keep], v[keep]
+
+    @property
+    def latest_time_s(self) -> float:
+        """Time of the newest finite sample, s (-inf when there is none)."""
+        good = np.flatnonzero(np.isfinite(self._v))
+        return float(self._t[good[-1]]) if good.size else -math.inf
+
+    def window_mean(self, window_s: float) -> float:
+        """Mean of the finite samples in ``[t_latest - window_s, t_latest]`` (NaN if none).
+
+        A window shorter than one sample period returns the newest finite sample. When the
+        buffer holds less than ``window_s`` of signal the mean is over what it holds.
+        """
+        t_latest = self.latest_time_s
+        if not math.isfinite(t_latest):
+            return math.nan
+        good = np.isfinite(self._v) & (self._t >= t_latest - window_s - 1e-12)
+        good &= self._t <= t_latest
+        return float(np.mean(self._v[good]))
+
+    def window_line(self, window_s: float) -> float:
+        """Least-squares line through the finite samples of the last ``window_s``, evaluated at
+        the newest one (NaN if none): filters noise like the mean without its lag of half a
+        window on a ramp. Falls back to the newest sample with fewer than 3 samples.
+        """
+        t_latest = self.latest_time_s
+        if not math.isfinite(t_latest):
+            return math.nan
+        good = np.isfinite(self._v) & (self._t >= t_latest - window_s - 1e-12)
+        t = self._t[good] - t_latest
+        v = self._v[good]
+        if v.size < 3:
+            return float(v[-1])
+        t_mean = float(np.mean(t))
+        v_mean = float(np.mean(v))
+        dt = t - t_mean
+        slope = float(np.dot(dt, v - v_mean) / np.dot(dt, dt))
+        return v_mean - slope * t_mean
+
+
+def revolution_window_s(speed_rpm: float, *, max_window_s: float) -> float:
+    """One spindle revolution, ``60 / n`` s, capped at ``max_window_s`` (slow or stopped)."""
+    if not math.isfinite(speed_rpm) or abs(speed_rpm) <= 60.0 / max_window_s:
+        return max_window_s
+    return 60.0 / abs(speed_rpm)

@@ -1,0 +1,498 @@
+"""Torque-adaptive, offset-free temperature MPC: model + filters + Kalman filter + MPC.
+
+Every step (``dt`` = 0.1 s by default):
+
+1. the torque is averaged over one spindle revolution (removes the run-out), the tool
+   temperature over a short window ending at the newest valid TMS sample;
+2. NaN / inf / stale data (or a non-finite set-point) -> the safe move ``u = 0`` (hold the
+   speed), with the reason; the estimator keeps predicting with the applied input;
+3. eq. (18) is discretised exactly at the filtered torque (the adaptive part);
+4. a Kalman filter on ``[n, T_F, u[k-1..k-d], d]`` estimates the disturbance ``d`` (degC of
+   steady temperature, entering like ``z``), which makes the tracking offset-free;
+5. the MPC (:class:`~fpj_control.core.mpc.LtvMpc`) plans ``u`` over ``n_p`` with ``|u| <=
+   u_max`` and soft ``n_min <= n <= n_max``; the first move is finally limited so that the
+   speed after this step stays within ``[n_min, n_max]``.
+
+The first step after :meth:`TemperatureController.reset` starts the estimator at the measured
+speed and temperature with no pending input: the controller starts bumplessly.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from fpj_control.core.filters import SampleBlock, SampleBuffer, revolution_window_s
+from fpj_control.core.kalman import KalmanFilter
+from fpj_control.core.mpc import LtvMpc, MpcConfig, MpcResult
+from fpj_control.core.temperature_model import (
+    TABLE2_PEHD_6082,
+    DiscreteTemperatureModel,
+    TemperatureModelParams,
+    delay_steps,
+    discretize,
+    state_patterns,
+    steady_state_temperature_c,
+)
+from fpj_control.errors import ControllerConfigError
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class TemperatureControllerConfig:
+    """Settings of the temperature MPC (paper defaults, section 5).
+
+    Attributes:
+        model: parameters of eq. (7)/(18) and the dead time.
+        step_s: controller step ``dt``, s.
+        prediction_horizon: ``n_p``.
+        control_horizon: ``n_c``.
+        acceleration_limit_rpm_s: ``|u| <= u_max``, eq. (19).
+        speed_min_rpm, speed_max_rpm: ``n_min``, ``n_max``.
+        temperature_weight: weight on ``(T_F - T_set)^2`` per K^2.
+        speed_weight: weight on ``n`` (zero in the paper).
+        acceleration_weight: weight on ``u^2`` per (1/min/s)^2.
+        acceleration_rate_weight: weight on ``(u[j] - u[j-1])^2``.
+        terminal_weight_factor: extra weight on the last stage.
+        overshoot_limit_c: soft bound ``T_F <= T_set + limit`` over the horizon, K.
+        temperature_max_c: soft bound ``T_F <= T_max`` at all times, degC.
+        unreachable_margin_c: how far beyond the reachable steady temperatures the MPC's
+            reference may lie (target calculation), K.
+        soft_weight_linear, soft_weight_quadratic: penalties of the temperature slack (per
+            100 K, the temperature's scale in the QP).
+        stale_after_s: data older than this (by sample time) are stale, s.
+        temperature_window_s: averaging window of the TMS samples, s.
+        max_torque_window_s: longest torque averaging window (slow spindle), s.
+        speed_noise_rpm: std of the speed measurement.
+        temperature_noise_c: std of the filtered temperature measurement.
+        temperature_process_noise_c: std of the temperature model error per step.
+        disturbance_process_noise_c: std of the disturbance random walk per step.
+        initial_disturbance_std_c: std of the disturbance at the start.
+        eps_abs, eps_rel, max_iter, polish, check_termination, osqp_scaling: OSQP settings
+            (the QP is pre-scaled by the MPC, one Ruiz pass converges fastest here).
+    """
+
+    model: TemperatureModelParams = TABLE2_PEHD_6082
+    step_s: float = 0.1
+    prediction_horizon: int = 80
+    control_horizon: int = 20
+    acceleration_limit_rpm_s: float = 500.0
+    speed_min_rpm: float = 150.0
+    speed_max_rpm: float = 1200.0
+    temperature_weight: float = 1.0e-2
+    speed_weight: float = 0.0
+    acceleration_weight: float = 1.0e-5
+    acceleration_rate_weight: float = 1.0e-5
+    terminal_weight_factor: float = 1.0
+    overshoot_limit_c: float = 2.0
+    unreachable_margin_c: float = 20.0
+    temperature_max_c: float = 500.0
+    soft_weight_linear: float = 1.0e2
+    soft_weight_quadratic: float = 1.0e4
+    stale_after_s: float = 0.5
+    temperature_window_s: float = 0.05
+    max_torque_window_s: float = 1.0
+    speed_noise_rpm: float = 1.0
+    temperature_noise_c: float = 0.5
+    temperature_process_noise_c: float = 0.05
+    disturbance_process_noise_c: float = 0.2
+    initial_disturbance_std_c: float = 10.0
+    eps_abs: float = 1.0e-4
+    eps_rel: float = 1.0e-4
+    max_iter: int = 4000
+    polish: bool = False
+    check_termination: int = 5
+    osqp_scaling: int = 1
+    _mpc: MpcConfig = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        """Validate; build the MPC configuration (which checks horizons and bounds too)."""
+        if not isinstance(self.model, TemperatureModelParams):
+            msg = f"model must be TemperatureModelParams, got {type(self.model).__name__}"
+            raise ControllerConfigError(msg)
+        positive = (
+            "step_s",
+            "acceleration_limit_rpm_s",
+            "overshoot_limit_c",
+            "unreachable_margin_c",
+            "temperature_max_c",
+            "stale_after_s",
+            "temperature_window_s",
+            "max_torque_window_s",
+            "speed_noise_rpm",
+            "temperature_noise_c",
+            "temperature_process_noise_c",
+            "disturbance_process_noise_c",
+            "initial_disturbance_std_c",
+        )
+        for name in positive:
+            value = float(getattr(self, name))
+            if not (math.isfinite(value) and value > 0):
+                msg = f"{name} must be > 0, got {value}"
+                raise ControllerConfigError(msg)
+        if self.prediction_horizon < 1:
+            msg = f"prediction_horizon n_p must be >= 1, got {self.prediction_horizon}"
+            raise ControllerConfigError(msg)
+        if not 1 <= self.control_horizon <= self.prediction_horizon:
+            msg = (
+                f"control_horizon n_c must be in [1, n_p={self.prediction_horizon}], "
+                f"got {self.control_horizon}"
+            )
+            raise ControllerConfigError(msg)
+        if not self.speed_min_rpm < self.speed_max_rpm:
+            msg = (
+                f"speed bounds crossed: speed_min_rpm={self.speed_min_rpm} >= "
+                f"speed_max_rpm={self.speed_max_rpm}"
+            )
+            raise ControllerConfigError(msg)
+        n_delay, _ = delay_steps(self.model.dead_time_s, self.step_s)
+        a_pat, b_pat = state_patterns(n_delay)
+        n_x = 2 + n_delay
+        c = np.zeros((2, n_x))
+        c[0, 0] = 1.0
+        c[1, 1] = 1.0
+        mpc = MpcConfig(
+            output_matrix=c,
+            prediction_horizon=self.prediction_horizon,
+            control_horizon=self.control_horizon,
+            state_pattern=a_pat,
+            input_pattern=b_pat,
+            output_weight=[self.speed_weight, self.temperature_weight],
+            input_weight=self.acceleration_weight,
+            input_rate_weight=self.acceleration_rate_weight,
+            terminal_weight_factor=self.terminal_weight_factor,
+            input_min=-self.acceleration_limit_rpm_s,
+            input_max=self.acceleration_limit_rpm_s,
+            output_min=[self.speed_min_rpm, -np.inf],
+            output_max=[self.speed_max_rpm, np.inf],
+            soft_output_max=[np.inf, self.temperature_max_c],
+            soft_weight_linear=self.soft_weight_linear,
+            soft_weight_quadratic=self.soft_weight_quadratic,
+            safe_input=0.0,
+            state_scale=[1000.0, 100.0] + [self.acceleration_limit_rpm_s] * n_delay,
+            input_scale=self.acceleration_limit_rpm_s,
+            output_scale=[1000.0, 100.0],
+            eps_abs=self.eps_abs,
+            eps_rel=self.eps_rel,
+            max_iter=self.max_iter,
+            polish=self.polish,
+            solver_settings={
+                "check_termination": int(self.check_termination),
+                "scaling": int(self.osqp_scaling),
+            },
+        )
+        object.__setattr__(self, "_mpc", mpc)
+
+    @property
+    def mpc_config(self) -> MpcConfig:
+        """The configuration of the underlying MPC."""
+        return self._mpc
+
+
+@dataclass(frozen=True, eq=False)
+class TemperatureStepResult:
+    """One step of the temperature controller.
+
+    Attributes:
+        t_s: step time, s.
+        acceleration_rpm_s: ``u`` to send, 1/min/s (0 on a fallback).
+        fallback: the safe move was sent (bad data or solver status).
+        reason: why, empty when nominal.
+        limited: the first move was cut to keep the speed within its bounds.
+        setpoint_c: the temperature set-point, degC.
+        measured_temperature_c: filtered T_F measurement, degC (NaN if none).
+        estimated_temperature_c: estimated T_F, degC.
+        torque_nm: filtered torque used in A(M), N*m.
+        speed_rpm: measured speed, 1/min.
+        disturbance_c: estimated disturbance ``d``, degC.
+        mpc: the MPC result (``None`` when the MPC was not run).
+    """
+
+    t_s: float
+    acceleration_rpm_s: float
+    fallback: bool
+    reason: str
+    limited: bool
+    setpoint_c: float
+    measured_temperature_c: float
+    estimated_temperature_c: float
+    torque_nm: float
+    speed_rpm: float
+    disturbance_c: float
+    mpc: MpcResult | None
+
+    @property
+    def predicted_temperature_c(self) -> FloatArray:
+        """Predicted T_F over the horizon (empty without an MPC result)."""
+        return np.zeros(0) if self.mpc is None else self.mpc.predicted_output[:, 1]
+
+    @property
+    def planned_acceleration_rpm_s(self) -> FloatArray:
+        """Planned u over the horizon (empty without an MPC result)."""
+        return np.zeros(0) if self.mpc is None else self.mpc.planned_input[:, 0]
+
+
+class TemperatureController:
+    """The temperature MPC of Meyer et al. 2021 with offset-free estimation (pure, no ROS)."""
+
+    def __init__(self, config: TemperatureControllerConfig | None = None) -> None:
+        """Build the MPC (the QP is set up once here)."""
+        self.config = config or TemperatureControllerConfig()
+        cfg = self.config
+        self._mpc = LtvMpc(cfg.mpc_config)
+        self._n_delay, _ = delay_steps(cfg.model.dead_time_s, cfg.step_s)
+        self._n_x = 2 + self._n_delay
+        self._temperature = SampleBuffer(max(1.0, 4 * cfg.stale_after_s))
+        self._torque = SampleBuffer(max(cfg.max_torque_window_s, 4 * cfg.stale_after_s))
+        self._kf: KalmanFilter | None = None
+        self._last_model: DiscreteTemperatureModel | None = None
+        self._last_u = 0.0
+        self._last_torque = math.nan
+
+    @property
+    def mpc(self) -> LtvMpc:
+        """The underlying MPC."""
+        return self._mpc
+
+    def reset(self) -> None:
+        """Forget the estimate and the last input (keep the sample buffers): the next step
+        starts bumplessly from the measured speed.
+        """
+        self._kf = None
+        self._last_model = None
+        self._last_u = 0.0
+
+    def observe(
+        self,
+        *,
+        temperature: SampleBlock | Iterable[SampleBlock] = (),
+        torque: SampleBlock | Iterable[SampleBlock] = (),
+    ) -> None:
+        """Take sample blocks without stepping (call it while the controller is inactive)."""
+        self._temperature.add(temperature)
+        self._torque.add(torque)
+
+    def filtered_torque_nm(self, speed_rpm: float) -> float:
+        """Torque averaged over one revolution at ``speed_rpm`` (NaN without samples)."""
+        window = revolution_window_s(speed_rpm, max_window_s=self.config.max_torque_window_s)
+        return self._torque.window_mean(window)
+
+    def _check(
+        self,
+        t_s: float,
+        *,
+        temperature_c: float,
+        torque_nm: float,
+        speed_rpm: float,
+        speed_time_s: float,
+        feed_rate_mm_min: float,
+        setpoint_c: float,
+    ) -> list[str]:
+        """Reasons why the data cannot be used (empty when all is good)."""
+        cfg = self.config
+        reasons = []
+        for name, value in (
+            ("temperature", temperature_c),
+            ("torque", torque_nm),
+            ("speed", speed_rpm),
+            ("feed rate", feed_rate_mm_min),
+            ("set-point", setpoint_c),
+        ):
+            if not math.isfinite(value):
+                reasons.append(f"{name} not finite")
+        for name, stamp in (
+            ("temperature", self._temperature.latest_time_s),
+            ("torque", self._torque.latest_time_s),
+            ("speed", speed_time_s),
+        ):
+            age = t_s - stamp
+            if math.isfinite(stamp) and age > cfg.stale_after_s:
+                reasons.append(f"{name} stale ({age:.3f} s > {cfg.stale_after_s:.3f} s)")
+            elif not math.isfinite(stamp) and f"{name} not finite" not in reasons:
+                reasons.append(f"{name} missing")
+        return reasons
+
+    def _kf_matrices(
+        self, model: DiscreteTemperatureModel, u: float
+    ) -> tuple[FloatArray, FloatArray, FloatArray]:
+        n_x = self._n_x
+        f = np.zeros((n_x + 1, n_x + 1))
+        f[:n_x, :n_x] = model.a
+        f[:n_x, n_x] = model.disturbance_gain
+        f[n_x, n_x] = 1.0
+        drive = np.zeros(n_x + 1)
+        drive[:n_x] = model.b[:, 0] * u + model.affine
+        cfg = self.config
+        q = np.zeros(n_x + 1)
+        q[0] = (0.1 * cfg.speed_noise_rpm) ** 2
+        q[1] = cfg.temperature_process_noise_c**2
+        q[n_x] = cfg.disturbance_process_noise_c**2
+        return f, drive, np.diag(q)
+
+    def _estimate(self, y: FloatArray) -> None:
+        """Kalman time update with the last applied input, then the measurement update."""
+        cfg = self.config
+        n_x = self._n_x
+        h = np.zeros((2, n_x + 1))
+        h[0, 0] = 1.0
+        h[1, 1] = 1.0
+        r = np.diag([cfg.speed_noise_rpm**2, cfg.temperature_noise_c**2])
+        if self._kf is None:
+            if not np.all(np.isfinite(y)):
+                return
+            x0 = np.zeros(n_x + 1)
+            x0[:2] = y
+            p0 = np.zeros((n_x + 1, n_x + 1))
+            p0[0, 0] = cfg.speed_noise_rpm**2
+            p0[1, 1] = cfg.temperature_noise_c**2
+            p0[n_x, n_x] = cfg.initial_disturbance_std_c**2
+            self._kf = KalmanFilter(x0, p0)
+            return
+        if self._last_model is not None:
+            self._kf.predict(*self._kf_matrices(self._last_model, self._last_u))
+        self._kf.update(y, h, r)
+
+    def make_step(
+        self,
+        t_s: float,
+        *,
+        temperature: SampleBlock | Iterable[SampleBlock] = (),
+        torque: SampleBlock | Iterable[SampleBlock] = (),
+        speed_rpm: float,
+        feed_rate_mm_min: float,
+        setpoint_c: float,
+        speed_time_s: float | None = None,
+    ) -> TemperatureStepResult:
+        """One controller step at ``t_s``.
+
+        Args:
+            t_s: step time, s (sim time).
+            temperature: T_F blocks that arrived since the last call.
+            torque: torque blocks that arrived since the last call.
+            speed_rpm: measured spindle speed, 1/min.
+            feed_rate_mm_min: actual feed rate, mm/min.
+            setpoint_c: T_F set-point, degC.
+            speed_time_s: sample time of ``speed_rpm``, s (``None`` = now).
+
+        Returns:
+            The step result; ``acceleration_rpm_s`` is the command to send.
+        """
+        cfg = self.config
+        self.observe(temperature=temperature, torque=torque)
+        speed_time = t_s if speed_time_s is None else speed_time_s
+        temp_meas = self._temperature.window_line(cfg.temperature_window_s)
+        torque_f = self.filtered_torque_nm(speed_rpm)
+        reasons = self._check(
+            t_s,
+            temperature_c=temp_meas,
+            torque_nm=torque_f,
+            speed_rpm=speed_rpm,
+            speed_time_s=speed_time,
+            feed_rate_mm_min=feed_rate_mm_min,
+            setpoint_c=setpoint_c,
+        )
+        speed_ok = math.isfinite(speed_rpm) and not any(r.startswith("speed") for r in reasons)
+        temp_ok = not any(r.startswith("temperature") for r in reasons)
+        y = np.array([speed_rpm if speed_ok else math.nan, temp_meas if temp_ok else math.nan])
+        self._estimate(y)
+        mpc_result: MpcResult | None = None
+        if not reasons and self._kf is not None:
+            model = discretize(
+                cfg.model, torque_nm=torque_f, feed_rate_mm_min=feed_rate_mm_min, step_s=cfg.step_s
+            )
+            x_hat = self._kf.x
+            reference = self._reachable_setpoint(
+                setpoint_c, torque_f, feed_rate_mm_min, float(x_hat[self._n_x])
+            )
+            affine = model.affine + model.disturbance_gain * x_hat[self._n_x]
+            speed_lo, speed_hi = self._reachable_speed_bounds(float(x_hat[0]))
+            mpc_result = self._mpc.step(
+                x_hat[: self._n_x],
+                model.a,
+                model.b,
+                output_min=speed_lo,
+                output_max=speed_hi,
+                soft_output_max=[
+                    np.inf,
+                    min(cfg.temperature_max_c, setpoint_c + cfg.overshoot_limit_c),
+                ],
+                reference=[0.0, reference],
+                affine=affine,
+                previous_input=[self._last_u],
+            )
+            self._last_model = model
+            if mpc_result.fallback:
+                reasons.append(mpc_result.reason)
+        elif self._kf is None and not reasons:
+            reasons.append("no estimate yet")
+        if reasons or mpc_result is None:
+            u = u_lim = 0.0  # the safe move: hold the speed
+        else:
+            u = float(mpc_result.first_move[0])
+            u_lim = self._limit(u, speed_rpm)
+        self._last_u = u_lim
+        self._last_torque = torque_f
+        kf_x = self._kf.x if self._kf is not None else np.full(self._n_x + 1, math.nan)
+        return TemperatureStepResult(
+            t_s=t_s,
+            acceleration_rpm_s=u_lim,
+            fallback=bool(reasons),
+            reason="; ".join(reasons),
+            limited=u_lim != u,
+            setpoint_c=setpoint_c,
+            measured_temperature_c=temp_meas,
+            estimated_temperature_c=float(kf_x[1]),
+            torque_nm=torque_f,
+            speed_rpm=speed_rpm,
+            disturbance_c=float(kf_x[self._n_x]),
+            mpc=mpc_result,
+        )
+
+    def _reachable_setpoint(
+        self, setpoint_c: float, torque_nm: float, feed_rate_mm_min: float, disturbance_c: float
+    ) -> float:
+        """Target calculation: the set-point clipped to the steady temperatures reachable
+        within ``[n_min, n_max]`` (eq. (7) at rest, plus ``d``) and to ``T_max``, widened by
+        ``unreachable_margin_c`` so that the MPC still drives the speed to its bound. Keeps
+        the QP well conditioned for an unreachable set-point.
+        """
+        cfg = self.config
+        ends = [
+            steady_state_temperature_c(
+                cfg.model, speed_rpm=n, torque_nm=torque_nm, feed_rate_mm_min=feed_rate_mm_min
+            )
+            + disturbance_c
+            for n in (cfg.speed_min_rpm, cfg.speed_max_rpm)
+        ]
+        lo = min(ends) - cfg.unreachable_margin_c
+        hi = min(max(ends) + cfg.unreachable_margin_c, cfg.temperature_max_c)
+        return min(max(setpoint_c, lo), hi)
+
+    def _reachable_speed_bounds(self, speed_rpm: float) -> tuple[FloatArray, FloatArray]:
+        """Hard speed bounds per stage, relaxed to what ``|u| <= u_max`` can reach from
+        ``speed_rpm``: the QP stays feasible when the speed starts outside the band.
+        """
+        cfg = self.config
+        n_p = cfg.prediction_horizon
+        reach = cfg.step_s * cfg.acceleration_limit_rpm_s * np.arange(1, n_p + 1)
+        lo = np.empty((n_p, 2))
+        hi = np.empty((n_p, 2))
+        lo[:, 0] = np.minimum(cfg.speed_min_rpm, speed_rpm + reach)
+        hi[:, 0] = np.maximum(cfg.speed_max_rpm, speed_rpm - reach)
+        lo[:, 1] = -np.inf
+        hi[:, 1] = np.inf
+        return lo, hi
+
+    def _limit(self, u: float, speed_rpm: float) -> float:
+        """Cut ``u`` so that the speed after one step stays in ``[n_min, n_max]``."""
+        cfg = self.config
+        lo = max(-cfg.acceleration_limit_rpm_s, (cfg.speed_min_rpm - speed_rpm) / cfg.step_s)
+        hi = min(cfg.acceleration_limit_rpm_s, (cfg.speed_max_rpm - speed_rpm) / cfg.step_s)
+        if lo > hi:  # outside the band by more than one step can repair: move back at full rate
+            return hi if speed_rpm > cfg.speed_max_rpm else lo
+        return min(max(u, lo), hi)

@@ -1,0 +1,66 @@
+"""Fixtures of the control tests: the TemperatureController in closed loop on the plant."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from fpj_control.core.reference_plant import TemperaturePlant
+from fpj_control.core.temperature_controller import (
+    TemperatureController,
+    TemperatureControllerConfig,
+    TemperatureStepResult,
+)
+from fpj_control.core.temperature_model import TABLE2_PEHD_6082
+
+
+def _run_closed_loop(
+    *,
+    setpoint_c: float = 250.0,
+    steps: int = 150,
+    c1_factor: float = 1.0,
+    feed_rate_mm_min: float = 450.0,
+    speed_rpm: float = 500.0,
+    torque_nm: float = 25.0,
+    config: TemperatureControllerConfig | None = None,
+    **plant_kwargs: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[TemperatureStepResult]]:
+    """Run ``steps`` controller steps; returns plant T_F, n, applied u per step, results."""
+    ctl = TemperatureController(config)
+    plant_params = dataclasses.replace(
+        TABLE2_PEHD_6082, c1_c_per_w=TABLE2_PEHD_6082.c1_c_per_w * c1_factor
+    )
+    plant = TemperaturePlant(
+        plant_params,
+        speed_rpm=speed_rpm,
+        temperature_c=22.0,
+        torque_nm=torque_nm,
+        feed_rate_mm_min=feed_rate_mm_min,
+        **plant_kwargs,
+    )
+    dt = ctl.config.step_s
+    samples = plant.advance(0.0, dt)
+    temps, speeds, inputs, results = [], [], [], []
+    for _ in range(steps):
+        res = ctl.make_step(
+            plant.t_s,
+            temperature=samples.temperature,
+            torque=samples.torque,
+            speed_rpm=plant.speed_rpm,
+            feed_rate_mm_min=feed_rate_mm_min,
+            setpoint_c=setpoint_c,
+        )
+        samples = plant.advance(res.acceleration_rpm_s, dt)
+        temps.append(plant.temperature_c)
+        speeds.append(plant.speed_rpm)
+        inputs.append(res.acceleration_rpm_s)
+        results.append(res)
+    return np.array(temps), np.array(speeds), np.array(inputs), results
+
+
+@pytest.fixture
+def run_closed_loop():
+    """The closed-loop runner (a function: keyword settings -> T_F, n, u, results)."""
+    return _run_closed_loop

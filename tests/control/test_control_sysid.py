@@ -1,0 +1,111 @@
+"""System identification (section 4.2): the fit recovers known parameters of eq. (7)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from fpj_control.core.sysid import (
+    IdentificationError,
+    IdentificationSet,
+    fit_temperature_model,
+    kappa_fit_percent,
+    nrmse,
+    simulate_euler,
+)
+from fpj_control.core.temperature_model import TABLE2_PEHD_6082
+
+#: Table 1: feed rate, n_start, n_step1, n_step2 (PS1..PS10)
+TABLE1 = [
+    (250, 400, 1200, 700),
+    (300, 400, 1000, 500),
+    (350, 400, 1200, 300),
+    (400, 400, 800, 300),
+    (450, 400, 1100, 500),
+    (500, 400, 1300, 400),
+    (550, 400, 1100, 600),
+    (600, 400, 1000, 700),
+    (650, 400, 1200, 400),
+    (700, 600, 1400, 700),
+]
+
+
+def _synthetic_set(k: int, row: tuple[int, int, int, int], noise_c: float) -> IdentificationSet:
+    """A speed-step experiment of Table 1 with a softening torque, simulated by eq. (12)."""
+    v, n0, n1, n2 = row
+    rng = np.random.default_rng(k)
+    t = np.cumsum(np.full(4000, 1.0 / 220.0) + rng.uniform(-2e-4, 2e-4, 4000))
+    speed = np.where(t < 6.0, n0, np.where(t < 12.0, n1, n2)).astype(float)
+    temperature = np.empty_like(t)
+    power = np.empty_like(t)
+    temp = 180.0
+    p = TABLE2_PEHD_6082
+    for i in range(t.size):
+        torque = 25.0 * (1.0 - 0.002 * (temp - 240.0))  # softening: the self-regulating effect
+        power[i] = torque * speed[i] * 2.0 * math.pi / 60.0
+        temperature[i] = temp
+        if i + 1 < t.size:
+            rate = (
+                p.c1_c_per_w * power[i]
+                + p.c2_c_min_per_mm * v
+                + p.c3_c_min2_per_mm2 * v * v
+                + p.c4 * 22.0
+                - temp
+            ) / p.tau_s
+            temp += rate * (t[i + 1] - t[i])
+    measured = temperature + rng.normal(0.0, noise_c, t.size)
+    return IdentificationSet(f"PS{k + 1}", t, power, measured, float(v))
+
+
+def test_euler_model_reproduces_its_own_data() -> None:
+    s = _synthetic_set(4, TABLE1[4], noise_c=0.0)
+    model = simulate_euler(TABLE2_PEHD_6082, s.time_s, s.power_w, 450.0, s.temperature_c[0])
+    np.testing.assert_allclose(model, s.temperature_c, rtol=1e-9, atol=1e-9)
+    assert nrmse(s.temperature_c, model) < 1e-9
+    assert kappa_fit_percent(s.temperature_c, model) == pytest.approx(100.0)
+
+
+def test_fit_recovers_table2_without_noise() -> None:
+    sets = [_synthetic_set(k, row, noise_c=0.0) for k, row in enumerate(TABLE1)]
+    fit = fit_temperature_model(sets)
+    truth = TABLE2_PEHD_6082
+    for name in ("c1_c_per_w", "c2_c_min_per_mm", "c3_c_min2_per_mm2", "c4", "tau_s"):
+        assert getattr(fit.params, name) == pytest.approx(getattr(truth, name), rel=1e-4), name
+    assert min(fit.kappa_fit_percent) > 99.9
+
+
+def test_fit_with_noise_keeps_kappa_above_90_percent() -> None:
+    sets = [_synthetic_set(k, row, noise_c=1.0) for k, row in enumerate(TABLE1)]
+    fit = fit_temperature_model(sets)
+    assert min(fit.kappa_fit_percent) >= 90.0
+    assert fit.params.c1_c_per_w == pytest.approx(0.250, rel=0.05)
+    assert fit.params.tau_s == pytest.approx(10.096, rel=0.05)
+
+
+def test_two_feed_rates_are_not_identifiable() -> None:
+    sets = [_synthetic_set(k, TABLE1[k], 0.0) for k in (0, 1)]
+    with pytest.raises(IdentificationError, match="three different feed rates"):
+        fit_temperature_model(sets)
+
+
+def test_set_without_excitation_is_rejected() -> None:
+    t = np.arange(100) / 220.0
+    flat = IdentificationSet("flat", t, np.full(100, 500.0), np.full(100, 240.0), 450.0)
+    sets = [_synthetic_set(k, TABLE1[k], 0.0) for k in (0, 1, 2)] + [flat]
+    with pytest.raises(IdentificationError, match="no excitation"):
+        fit_temperature_model(sets)
+
+
+def test_short_or_bad_sets_are_rejected() -> None:
+    t = np.arange(10) / 220.0
+    with pytest.raises(IdentificationError, match="at least 20"):
+        IdentificationSet("short", t, t, t, 450.0)
+    t = np.arange(50) / 220.0
+    bad = t.copy()
+    bad[3] = np.nan
+    with pytest.raises(IdentificationError, match="non-finite"):
+        IdentificationSet("nan", t, bad, t, 450.0)
+    with pytest.raises(IdentificationError, match="feed rate"):
+        IdentificationSet("v0", t, t, t, 0.0)

@@ -1,0 +1,152 @@
+"""Acceptance tests of the temperature MPC (issue 4) on the nominal-model plant."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from fpj_control.core.filters import SampleBlock, SampleBuffer
+from fpj_control.core.temperature_controller import (
+    TemperatureController,
+    TemperatureControllerConfig,
+)
+from fpj_control.errors import ControlError, MpcConfigError
+
+DT = 0.1
+
+
+def _assert_limits(speeds: np.ndarray, inputs: np.ndarray) -> None:
+    assert np.all(np.abs(inputs) <= 500.0 + 1e-9)
+    assert np.all(speeds >= 150.0 - 1e-6)
+    assert np.all(speeds <= 1200.0 + 1e-6)
+
+
+def test_fig6_scenario_settles_fast_without_overshoot(run_closed_loop) -> None:
+    temps, speeds, inputs, results = run_closed_loop(setpoint_c=250.0, steps=150)
+    assert not any(r.fallback for r in results)
+    _assert_limits(speeds, inputs)
+    t = DT * np.arange(1, temps.size + 1)
+    outside = np.flatnonzero(np.abs(temps - 250.0) > 2.0)
+    settle_s = t[outside[-1] + 1]
+    assert settle_s <= 10.0
+    assert temps.max() <= 255.0
+    assert abs(temps[-1] - 250.0) < 0.1
+
+
+def test_offset_free_with_c1_twenty_percent_higher(run_closed_loop) -> None:
+    temps, speeds, inputs, results = run_closed_loop(setpoint_c=250.0, steps=400, c1_factor=1.2)
+    _assert_limits(speeds, inputs)
+    assert np.max(np.abs(temps[-50:] - 250.0)) < 0.5
+    assert results[-1].disturbance_c > 10.0  # the estimator took the mismatch
+
+
+@pytest.mark.parametrize("setpoint_c", [1000.0, 30.0])
+def test_unreachable_setpoint_gives_bounded_answer(run_closed_loop, setpoint_c: float) -> None:
+    config = TemperatureControllerConfig(temperature_max_c=2000.0)
+    temps, speeds, inputs, results = run_closed_loop(
+        setpoint_c=setpoint_c, steps=150, config=config
+    )
+    assert not any(r.fallback for r in results)
+    _assert_limits(speeds, inputs)
+    bound = 1200.0 if setpoint_c > 500 else 150.0
+    assert speeds[-1] == pytest.approx(bound, abs=1.0)
+    assert np.all(np.isfinite(temps))
+
+
+def test_soft_temperature_maximum_holds(run_closed_loop) -> None:
+    temps, speeds, inputs, results = run_closed_loop(setpoint_c=1000.0, steps=150)
+    assert not any(r.fallback for r in results)
+    _assert_limits(speeds, inputs)
+    assert temps.max() <= 501.0
+    assert temps[-1] == pytest.approx(500.0, abs=1.0)
+
+
+def test_runout_and_noise_do_not_break_tracking(run_closed_loop) -> None:
+    temps, speeds, inputs, results = run_closed_loop(
+        setpoint_c=250.0,
+        steps=200,
+        runout_amplitude_nm=3.0,
+        torque_noise_nm=0.5,
+        temperature_noise_c=0.5,
+    )
+    _assert_limits(speeds, inputs)
+    assert np.max(np.abs(temps[-50:] - 250.0)) < 1.5
+    torques = np.array([r.torque_nm for r in results[-50:]])
+    assert np.max(np.abs(torques - 25.0)) < 0.3  # run-out averaged out
+
+
+def _step(ctl: TemperatureController, t: float, **kw: object):
+    args = {
+        "temperature": SampleBlock.of(t - 0.05, 0.01, np.full(6, 200.0)),
+        "torque": SampleBlock.of(t - 0.099, 0.001, np.full(100, 25.0)),
+        "speed_rpm": 400.0,
+        "feed_rate_mm_min": 450.0,
+        "setpoint_c": 250.0,
+    }
+    args.update(kw)
+    return ctl.make_step(t, **args)
+
+
+def test_bumpless_start_and_nan_stale_fallbacks() -> None:
+    ctl = TemperatureController()
+    first = _step(ctl, 1.0)
+    assert not first.fallback
+    assert first.estimated_temperature_c == pytest.approx(200.0)
+    assert first.mpc is not None and first.mpc.predicted_state[0, 0] == pytest.approx(400.0)
+    nan_t = _step(ctl, 1.1, temperature=SampleBlock.of(1.05, 0.01, [math.nan] * 6))
+    # the NaN samples are ignored; the older valid ones are still fresh
+    assert not nan_t.fallback
+    bad_speed = _step(ctl, 1.2, speed_rpm=math.inf)
+    assert bad_speed.fallback and bad_speed.acceleration_rpm_s == 0.0
+    assert "speed not finite" in bad_speed.reason
+    bad_sp = _step(ctl, 1.3, setpoint_c=math.nan)
+    assert bad_sp.fallback and "set-point" in bad_sp.reason
+    stale = _step(ctl, 2.5, temperature=(), torque=SampleBlock.of(2.4, 0.001, [25.0] * 100))
+    assert stale.fallback and stale.acceleration_rpm_s == 0.0
+    assert "temperature stale" in stale.reason
+    resumed = _step(
+        ctl,
+        2.6,
+        temperature=SampleBlock.of(2.55, 0.01, [200.0] * 6),
+        torque=SampleBlock.of(2.501, 0.001, [25.0] * 100),
+    )
+    assert not resumed.fallback
+
+
+def test_forced_solver_failure_gives_safe_move() -> None:
+    ctl = TemperatureController(TemperatureControllerConfig(max_iter=1))
+    res = _step(ctl, 1.0)
+    assert res.fallback and "solver status" in res.reason
+    assert res.acceleration_rpm_s == 0.0
+
+
+def test_config_validation() -> None:
+    with pytest.raises(ControlError, match="n_c must be in"):
+        TemperatureControllerConfig(control_horizon=90)
+    with pytest.raises(ControlError, match="n_p must be >= 1"):
+        TemperatureControllerConfig(prediction_horizon=0, control_horizon=0)
+    with pytest.raises(ControlError, match="speed bounds crossed"):
+        TemperatureControllerConfig(speed_min_rpm=1300.0)
+    with pytest.raises(ControlError, match="tau_s must be > 0"):
+        dataclasses.replace(TemperatureControllerConfig().model, tau_s=0.0)
+    assert issubclass(MpcConfigError, ValueError)
+
+
+def test_revolution_average_cancels_runout() -> None:
+    buf = SampleBuffer(2.0)
+    n = 277.0
+    t = np.arange(1000) * 1e-3
+    buf.add(SampleBlock.of(0.0, 1e-3, 20.0 + 5.0 * np.sin(2 * np.pi * n / 60 * t + 0.3)))
+    assert buf.window_mean(60.0 / n) == pytest.approx(20.0, abs=0.05)
+    assert buf.window_mean(0.05) != pytest.approx(20.0, abs=0.5)
+
+
+def test_window_line_has_no_ramp_lag() -> None:
+    buf = SampleBuffer(1.0)
+    t = np.arange(50) / 220.0
+    buf.add(SampleBlock.of(0.0, 1 / 220.0, 100.0 + 80.0 * t))
+    assert buf.window_line(0.05) == pytest.approx(100.0 + 80.0 * t[-1], abs=1e-9)
+    assert buf.window_mean(0.05) < 100.0 + 80.0 * t[-1] - 1.0

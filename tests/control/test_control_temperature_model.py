@@ -1,0 +1,119 @@
+"""Temperature model: eq. (18) from Table 2, exact ZOH with dead time, YAML round trip."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+import scipy.linalg
+
+from fpj_control.core.reference_plant import TemperaturePlant
+from fpj_control.core.temperature_model import (
+    TABLE2_PEHD_6082,
+    TemperatureModelParams,
+    continuous_matrices,
+    default_model_path,
+    delay_steps,
+    discretize,
+    load_temperature_model,
+    save_temperature_model,
+    steady_state_temperature_c,
+)
+from fpj_control.errors import ControlError, ModelFileError, ModelParameterError
+
+
+def test_table2_matrices_equal_eq18() -> None:
+    a, b, e = continuous_matrices(TABLE2_PEHD_6082, 1.0)
+    # eq. (18) prints 0.0026*M and -0.0991: equal to within one unit of the last printed digit
+    # (c1 2pi/60/tau = 0.002593, -1/tau = -0.099049)
+    assert a[1, 0] == pytest.approx(0.0026, abs=1e-5)
+    assert a[1, 1] == pytest.approx(-0.0991, abs=1e-4)
+    assert a[1, 1] == pytest.approx(-1.0 / 10.096)
+    a25, _, _ = continuous_matrices(TABLE2_PEHD_6082, 25.0)
+    assert a25[1, 0] == pytest.approx(25.0 * a[1, 0])
+    assert a25[0].tolist() == [0.0, 0.0]
+    assert b[:, 0].tolist() == [1.0, 0.0]
+    assert e[:, 0].tolist() == [0.0, 1.0]
+
+
+def test_config_file_holds_table2() -> None:
+    params = load_temperature_model(default_model_path())
+    for field in ("c1_c_per_w", "c2_c_min_per_mm", "c3_c_min2_per_mm2", "c4", "tau_s"):
+        assert getattr(params, field) == getattr(TABLE2_PEHD_6082, field)
+    assert params.dead_time_s == 0.128
+    assert params.material == "pehd_6082"
+
+
+def test_yaml_round_trip(tmp_path) -> None:
+    params = dataclasses.replace(TABLE2_PEHD_6082, c1_c_per_w=0.31, fit={"nrmse_ps5": 0.07})
+    path = tmp_path / "model.yaml"
+    save_temperature_model(path, params)
+    back = load_temperature_model(path)
+    assert back == params
+
+
+def test_bad_files_and_parameters_are_rejected(tmp_path) -> None:
+    with pytest.raises(ModelFileError, match="cannot read"):
+        load_temperature_model(tmp_path / "missing.yaml")
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("format: other\n")
+    with pytest.raises(ModelFileError, match="not a fpj_temperature_model"):
+        load_temperature_model(bad)
+    bad.write_text(default_model_path().read_text().replace("tau_s: 10.096", "tau_s: -1.0"))
+    with pytest.raises(ModelParameterError, match="tau_s must be > 0"):
+        load_temperature_model(bad)
+    with pytest.raises(ControlError):
+        dataclasses.replace(TABLE2_PEHD_6082, dead_time_s=math.nan)
+    assert issubclass(ModelParameterError, ValueError)
+
+
+def test_delay_split() -> None:
+    assert delay_steps(0.128, 0.1) == (2, pytest.approx(0.028))
+    assert delay_steps(0.1, 0.1) == (1, pytest.approx(0.1))
+    assert delay_steps(0.0, 0.1) == (0, 0.0)
+
+
+def test_zoh_without_delay_matches_expm() -> None:
+    params = dataclasses.replace(TABLE2_PEHD_6082, dead_time_s=0.0)
+    model = discretize(params, torque_nm=25.0, feed_rate_mm_min=450.0, step_s=0.1)
+    a_c, b_c, _ = continuous_matrices(params, 25.0)
+    big = np.zeros((3, 3))
+    big[:2, :2] = a_c
+    big[:2, 2:] = b_c
+    ex = scipy.linalg.expm(big * 0.1)
+    np.testing.assert_allclose(model.a, ex[:2, :2], rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(model.b, ex[:2, 2:], rtol=1e-12, atol=1e-15)
+
+
+@pytest.mark.parametrize("dead_time_s", [0.0, 0.05, 0.1, 0.128, 0.25])
+def test_discrete_model_with_dead_time_matches_fine_simulation(dead_time_s: float) -> None:
+    params = dataclasses.replace(TABLE2_PEHD_6082, dead_time_s=dead_time_s)
+    dt = 0.1
+    model = discretize(params, torque_nm=25.0, feed_rate_mm_min=450.0, step_s=dt)
+    plant = TemperaturePlant(
+        params, speed_rpm=400.0, temperature_c=80.0, torque_nm=25.0, feed_rate_mm_min=450.0
+    )
+    x = np.zeros(model.a.shape[0])
+    x[:2] = [400.0, 80.0]
+    rng = np.random.default_rng(3)
+    for u in rng.uniform(-500.0, 500.0, 40):
+        plant.advance(u, dt)
+        x = model.a @ x + model.b[:, 0] * u + model.affine
+        assert x[0] == pytest.approx(plant.speed_rpm, abs=1e-6)
+        assert x[1] == pytest.approx(plant.temperature_c, abs=2e-3)
+
+
+def test_steady_state_of_eq7() -> None:
+    t_ss = steady_state_temperature_c(
+        TABLE2_PEHD_6082, speed_rpm=300.0, torque_nm=25.0, feed_rate_mm_min=450.0
+    )
+    p = 25.0 * 300.0 * 2 * math.pi / 60
+    expected = 0.25 * p - 0.534 * 450 + 3.502e-4 * 450**2 + 10.813 * 22.0
+    assert t_ss == pytest.approx(expected)
+
+
+def test_params_validation() -> None:
+    with pytest.raises(ModelParameterError, match="c1_c_per_w must be > 0"):
+        TemperatureModelParams(0.0, -0.5, 3e-4, 10.0, 10.0)
