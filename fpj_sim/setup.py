@@ -24,6 +24,6 @@ setup(
     description="Simulated friction press joining machine (plant physics, weld cycle, sensors).",
     license="Apache-2.0",
     entry_points={
-        "console_scripts": [],
+        "console_scripts": ["machine = fpj_sim.machine_node:main"],
     },
 )

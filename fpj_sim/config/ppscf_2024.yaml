@@ -1,0 +1,20 @@
+# fpj_sim machine node parameters for jobs on the ppscf_2024 preset (docs/sim.md).
+# Use: ros2 run fpj_sim machine --ros-args --params-file $(ros2 pkg prefix fpj_sim)/share/fpj_sim/config/ppscf_2024.yaml
+machine:
+  ros__parameters:
+    material: ppscf_2024                 # preset of jobs that leave WeldJob.material empty
+    clock_mode: realtime            # realtime | lockstep
+    real_time_factor: 1.0           # sim s per wall s (realtime)
+    lockstep_participants: [force_mpc, temperature_mpc, tj_estimator]
+    lockstep_timeout_s: 1.0         # longest wall-time wait per tick (lockstep), s
+    noise_scale: 1.0                # 0 = noise-free sensors (system identification checks)
+    runout_amplitude_mm: 0.07       # spindle run-out -> sigma_F about 250 N at 2000 N
+    faults: ""                      # e.g. "temperature:dropout:5:1; torque:torque_jump:8:0:0.3"
+    fault_time_base: feed           # fault times count from the feed start (or: weld)
+    dwell_s: 1.0                    # force near F_set this long before the feed starts, s
+    status_period_s: 0.1            # WeldStatus period while welding, s
+    watchdog_force_hold_s: 0.1
+    watchdog_force_abort_s: 1.0
+    watchdog_temperature_hold_s: 0.3
+    watchdog_temperature_abort_s: 2.0
+    diagnostics_period_s: 1.0

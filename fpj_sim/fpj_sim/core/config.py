@@ -1,0 +1,187 @@
+"""Configuration of the simulated machine: limits, weld cycle, plant, sensors, faults."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, fields
+
+from fpj_sim.core.faults import FaultConfig
+from fpj_sim.core.materials import AMBIENT_C
+from fpj_sim.core.mechanics import ForceDynamics
+from fpj_sim.core.sensors import SensorConfig
+from fpj_sim.errors import ConfigError
+
+
+def _require_finite(obj: object) -> None:
+    for item in fields(obj):  # type: ignore[arg-type]
+        value = getattr(obj, item.name)
+        if isinstance(value, float) and not math.isfinite(value):
+            msg = f"{type(obj).__name__}.{item.name} must be finite, got {value}"
+            raise ConfigError(msg)
+
+
+@dataclass(frozen=True)
+class MachineLimits:
+    """Limits of the machine (wider than the controllers' own constraints).
+
+    Attributes:
+        spindle_speed_max_rpm: highest spindle speed, 1/min.
+        spindle_acceleration_max_rpm_s: largest |dn/dt|, 1/min/s.
+        depth_min_mm: highest tool position (most negative depth), mm.
+        depth_max_mm: deepest plunge, mm below the surface.
+        plunge_rate_max_mm_s: largest |dE_t/dt| under plunge commands, mm/s.
+        feed_rate_max_mm_min: fastest feed, mm/min.
+        force_min_n: smallest allowed F_set, N.
+        force_max_n: largest allowed F_set, N.
+        n_start_min_rpm: smallest allowed n_start, 1/min.
+        seam_length_min_mm: seams must be longer than this (60 mm run-in + 10 mm run-out), mm.
+        seam_length_max_mm: longest seam (travel of the table), mm.
+    """
+
+    spindle_speed_max_rpm: float = 2000.0
+    spindle_acceleration_max_rpm_s: float = 1000.0
+    depth_min_mm: float = -5.0
+    depth_max_mm: float = 1.5
+    plunge_rate_max_mm_s: float = 2.0
+    feed_rate_max_mm_min: float = 1500.0
+    force_min_n: float = 500.0
+    force_max_n: float = 5000.0
+    n_start_min_rpm: float = 50.0
+    seam_length_min_mm: float = 70.0
+    seam_length_max_mm: float = 1000.0
+
+    def __post_init__(self) -> None:
+        _require_finite(self)
+        ok = (
+            self.spindle_speed_max_rpm > self.n_start_min_rpm > 0
+            and self.spindle_acceleration_max_rpm_s > 0
+            and self.depth_min_mm < 0 < self.depth_max_mm
+            and self.plunge_rate_max_mm_s > 0
+            and self.feed_rate_max_mm_min > 0
+            and 0 < self.force_min_n < self.force_max_n
+            and 0 < self.seam_length_min_mm < self.seam_length_max_mm
+        )
+        if not ok:
+            msg = f"machine limits are inconsistent: {self}"
+            raise ConfigError(msg)
+
+
+@dataclass(frozen=True)
+class CycleConfig:
+    """The machine's own motions and the weld-cycle thresholds (docs/design.md, "Weld cycle").
+
+    Attributes:
+        approach_start_depth_mm: where the approach starts, mm (−1 mm: above the sheet).
+        approach_rate_mm_s: lowering rate until contact, mm/s.
+        contact_force_n: force above which the tool touches the sheet, N.
+        force_filter_tau_s: filter of the force for the dwell criterion (run-out), s.
+        force_tolerance_n: |filtered F - F_set| that counts as "near F_set", N.
+        dwell_s: time the force must stay near F_set before the feed starts, s.
+        plunge_timeout_s: abort if the feed has not started this long after the start, s.
+        retract_depth_mm: where the tool goes on withdraw / abort, mm.
+        retract_rate_mm_s: retract rate, mm/s.
+        schedule_acceleration_rpm_s: spindle ramp of the machine's own speed changes, 1/min/s.
+        status_period_s: WeldStatus period while a weld runs, s.
+        force_hold_s: plunge commands silent this long while expected -> hold depth, s.
+        force_abort_s: ... this long -> abort, s.
+        temperature_hold_s: spindle commands silent this long while expected -> hold speed, s.
+        temperature_abort_s: ... this long -> abort, s.
+    """
+
+    approach_start_depth_mm: float = -1.0
+    approach_rate_mm_s: float = 0.5
+    contact_force_n: float = 100.0
+    force_filter_tau_s: float = 0.25
+    force_tolerance_n: float = 150.0
+    dwell_s: float = 1.0
+    plunge_timeout_s: float = 30.0
+    retract_depth_mm: float = -2.0
+    retract_rate_mm_s: float = 5.0
+    schedule_acceleration_rpm_s: float = 1000.0
+    status_period_s: float = 0.1
+    force_hold_s: float = 0.1
+    force_abort_s: float = 1.0
+    temperature_hold_s: float = 0.3
+    temperature_abort_s: float = 2.0
+
+    def __post_init__(self) -> None:
+        _require_finite(self)
+        positive = (
+            self.approach_rate_mm_s,
+            self.contact_force_n,
+            self.force_filter_tau_s,
+            self.force_tolerance_n,
+            self.plunge_timeout_s,
+            self.retract_rate_mm_s,
+            self.schedule_acceleration_rpm_s,
+            self.status_period_s,
+        )
+        if not all(v > 0 for v in positive) or self.dwell_s < 0:
+            msg = f"cycle rates, thresholds and periods must be positive: {self}"
+            raise ConfigError(msg)
+        if self.approach_start_depth_mm >= 0 or self.retract_depth_mm >= 0:
+            msg = "approach start and retract depth must be above the sheet (negative)"
+            raise ConfigError(msg)
+        if not (0 < self.force_hold_s < self.force_abort_s) or not (
+            0 < self.temperature_hold_s < self.temperature_abort_s
+        ):
+            msg = f"watchdog: need 0 < hold < abort for both controllers: {self}"
+            raise ConfigError(msg)
+
+
+@dataclass(frozen=True)
+class MachineConfig:
+    """Everything the simulated machine needs.
+
+    Attributes:
+        tick_s: machine tick (sensor blocks, clock), s.
+        sample_rate_hz: internal integration and dynamometer rate, Hz.
+        ambient_c: room temperature T_inf, degC.
+        free_cooling_tau_s: tool cooling time constant out of contact, s.
+        idle_seed: seed of the noise before the first weld.
+        limits: machine limits.
+        cycle: weld cycle settings.
+        force: depth -> force dynamics and run-out.
+        sensors: sensor properties.
+        faults: injected faults.
+    """
+
+    tick_s: float = 0.02
+    sample_rate_hz: float = 1000.0
+    ambient_c: float = AMBIENT_C
+    free_cooling_tau_s: float = 30.0
+    idle_seed: int = 0
+    limits: MachineLimits = field(default_factory=MachineLimits)
+    cycle: CycleConfig = field(default_factory=CycleConfig)
+    force: ForceDynamics = field(default_factory=ForceDynamics)
+    sensors: SensorConfig = field(default_factory=SensorConfig)
+    faults: FaultConfig = field(default_factory=FaultConfig)
+
+    def __post_init__(self) -> None:
+        _require_finite(self)
+        if not (self.tick_s > 0 and self.sample_rate_hz > 0 and self.free_cooling_tau_s > 0):
+            msg = f"tick, sample rate and free cooling tau must be positive: {self}"
+            raise ConfigError(msg)
+        per_tick = self.tick_s * self.sample_rate_hz
+        if abs(per_tick - round(per_tick)) > 1e-9 or round(per_tick) < 1:
+            msg = (
+                f"tick {self.tick_s} s must hold a whole number of samples "
+                f"at {self.sample_rate_hz} Hz"
+            )
+            raise ConfigError(msg)
+        if self.idle_seed < 0:
+            msg = "idle_seed must be >= 0"
+            raise ConfigError(msg)
+        if self.cycle.retract_depth_mm < self.limits.depth_min_mm:
+            msg = "retract depth lies above the axis range"
+            raise ConfigError(msg)
+
+    @property
+    def samples_per_tick(self) -> int:
+        """Dynamometer samples per tick (20 at 1 kHz and 0.02 s)."""
+        return round(self.tick_s * self.sample_rate_hz)
+
+    @property
+    def sample_period_s(self) -> float:
+        """Time between dynamometer samples, s."""
+        return 1.0 / self.sample_rate_hz

@@ -1,0 +1,682 @@
+"""The simulated FPJ machine as one facade: ``MachineSim(config)``.
+
+One :meth:`MachineSim.advance` integrates one tick (0.02 s) at the sample rate (1 kHz) and
+returns what the machine publishes for it: the dynamometer block, the TMS samples that
+arrived, the axis state and the weld status when due. Commands given between two ticks act
+from the start of the next one. Weld cycle: docs/design.md, "Weld cycle".
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+from enum import IntEnum
+
+import numpy as np
+
+from fpj_sim.core.actuators import PlungeAxis, Spindle
+from fpj_sim.core.config import MachineConfig
+from fpj_sim.core.faults import FaultInjector
+from fpj_sim.core.jobs import WeldJobSpec, resolve_job, scheduled_speed_rpm, validate_job
+from fpj_sim.core.materials import MaterialPreset, get_preset
+from fpj_sim.core.mechanics import ForcePlant, friction_torque_nm, softening_factor
+from fpj_sim.core.sensors import TemperatureBlock, Thermocouple, TmsLink
+from fpj_sim.core.signals import FloatArray
+from fpj_sim.core.thermal import ThermalPlant, spindle_power_w
+from fpj_sim.errors import SimError
+
+_EPS_S = 1e-9
+
+
+class Phase(IntEnum):
+    """Weld phases (``WeldStatus.PHASE_*``)."""
+
+    IDLE = 0
+    PLUNGE = 1
+    FEED = 2
+    WITHDRAW = 3
+    DONE = 4
+    ABORTED = 5
+
+
+RUNNING = (Phase.PLUNGE, Phase.FEED, Phase.WITHDRAW)
+
+
+class SpindleMode(IntEnum):
+    """Spindle command modes (``SpindleCommand.MODE_*``)."""
+
+    SPEED = 0
+    ACCELERATION = 1
+
+
+class CommandOutcome(IntEnum):
+    """What the machine did with a command."""
+
+    APPLIED = 0
+    CLAMPED = 1
+    NON_FINITE = 2
+    INACTIVE = 3
+    INVALID = 4
+
+
+@dataclass(frozen=True)
+class Counters:
+    """Command and watchdog counters (per weld in the status, totals in diagnostics)."""
+
+    spindle_commands_clamped: int = 0
+    plunge_commands_clamped: int = 0
+    commands_non_finite: int = 0
+    watchdog_holds: int = 0
+    watchdog_aborts: int = 0
+    commands_ignored_inactive: int = 0
+    commands_invalid: int = 0
+
+    def bump(self, name: str) -> Counters:
+        """A copy with ``name`` increased by one."""
+        return replace(self, **{name: getattr(self, name) + 1})
+
+
+@dataclass(frozen=True)
+class ForceTorqueBlock:
+    """Dynamometer samples of one tick (``ForceTorque.msg``)."""
+
+    first_sequence: int
+    stamp_s: float
+    sample_period_s: float
+    axial_force_n: FloatArray
+    torque_nm: FloatArray
+
+
+@dataclass(frozen=True)
+class AxisSnapshot:
+    """Axis state at the end of a tick (``AxisState.msg``)."""
+
+    stamp_s: float
+    weld_id: str
+    phase: Phase
+    spindle_speed_rpm: float
+    spindle_acceleration_rpm_s: float
+    plunge_depth_mm: float
+    plunge_rate_mm_s: float
+    feed_rate_mm_min: float
+    seam_position_mm: float
+    seam_length_mm: float
+
+
+@dataclass(frozen=True)
+class StatusSnapshot:
+    """Weld status (``WeldStatus.msg``)."""
+
+    stamp_s: float
+    weld_id: str
+    phase: Phase
+    contact: bool
+    force_control_active: bool
+    temperature_control_active: bool
+    phase_elapsed_s: float
+    message: str
+    job: WeldJobSpec | None
+    counters: Counters
+
+
+@dataclass(frozen=True)
+class TickOutput:
+    """Everything one tick produced.
+
+    Attributes:
+        time_s: sim time at the end of the tick (the new clock).
+        force_torque: the dynamometer block (samples at the tick's start .. end - 1 ms).
+        temperature_blocks: TMS samples that arrived in the tick (0, 1 or more blocks).
+        axis: axis state at ``time_s``.
+        statuses: weld status snapshots due in this tick (phase changes, 10 Hz).
+        events: what happened (human readable).
+        tool_temperature_c: true T_F at ``time_s`` (for tests and plots, not a sensor).
+    """
+
+    time_s: float
+    force_torque: ForceTorqueBlock
+    temperature_blocks: tuple[TemperatureBlock, ...]
+    axis: AxisSnapshot
+    statuses: tuple[StatusSnapshot, ...]
+    events: tuple[str, ...]
+    tool_temperature_c: float
+
+
+@dataclass(frozen=True)
+class StartResult:
+    """Answer to a start request (``StartWeld.srv``)."""
+
+    accepted: bool
+    reason: str = ""
+    weld_id: str = ""
+
+
+@dataclass
+class _Weld:
+    """Mutable state of the weld in progress (or the last one)."""
+
+    job: WeldJobSpec
+    weld_id: str
+    preset: MaterialPreset
+    start_s: float
+    stage: str = "spinup"
+    phase_start_s: float = 0.0
+    seam_position_mm: float = 0.0
+    force_control_active: bool = False
+    temperature_control_active: bool = False
+    last_plunge_command_s: float = 0.0
+    last_spindle_command_s: float = 0.0
+    force_holding: bool = False
+    speed_holding: bool = False
+    near_setpoint_since_s: float | None = None
+    scheduled_rpm: float = math.nan
+    counters: Counters = field(default_factory=Counters)
+
+
+class MachineSim:
+    """The simulated machine: plant, sensors, weld cycle, command handling."""
+
+    def __init__(self, config: MachineConfig | None = None) -> None:
+        """Build an idle machine (tool at the approach height, spindle stopped)."""
+        self.config = config or MachineConfig()
+        cfg = self.config
+        self._dt = cfg.sample_period_s
+        self._n = cfg.samples_per_tick
+        self._rel = np.arange(self._n + 1) * self._dt
+        self._tick_index = 0
+        self._sample_index = 0
+        self._welds_started = 0
+        self.phase = Phase.IDLE
+        self.message = "idle"
+        self.totals = Counters()
+        self._weld: _Weld | None = None
+        self._events: list[str] = []
+        self._pending_statuses: list[StatusSnapshot] = []
+        self._last_status_s = -math.inf
+        self._contact = False
+        self._force_filtered_n = 0.0
+        self._origin_tick = 0
+        self._build_components()
+        self._set_plant(get_preset("pehd_6082"))
+        self._seed_noise(cfg.idle_seed, origin_s=0.0)
+
+    def set_config(self, config: MachineConfig) -> None:
+        """Use ``config`` from now on (only between welds; time and counters stay).
+
+        Raises:
+            SimError: a weld is running.
+        """
+        if self.running:
+            msg = "the machine configuration can only change between welds"
+            raise SimError(msg)
+        self.config = config
+        if config.samples_per_tick != self._n or config.sample_period_s != self._dt:
+            msg = "tick and sample rate cannot change while the machine runs"
+            raise SimError(msg)
+        self._build_components()
+        self._set_plant(self._preset)
+        self._seed_noise(config.idle_seed, origin_s=self.time_s)
+
+    def _build_components(self) -> None:
+        cfg = self.config
+        self._spindle = Spindle(
+            max_speed_rpm=cfg.limits.spindle_speed_max_rpm,
+            max_acceleration_rpm_s=cfg.limits.spindle_acceleration_max_rpm_s,
+        )
+        self._axis = PlungeAxis(
+            depth_mm=cfg.cycle.approach_start_depth_mm, rate_mm_s=cfg.limits.plunge_rate_max_mm_s
+        )
+        self._force = ForcePlant(cfg.force, sample_period_s=self._dt)
+        self._force.reset(depth_mm=cfg.cycle.approach_start_depth_mm)
+        self._faults = FaultInjector(cfg.faults)
+        self._tms = TmsLink(cfg.sensors)
+        self._thermocouple = Thermocouple(
+            cfg.sensors.thermocouple_tau_s, sample_period_s=self._dt, initial_c=cfg.ambient_c
+        )
+
+    # ----------------------------------------------------------------- properties
+    @property
+    def samples_lost(self) -> int:
+        """TMS samples lost over WLAN in this weld (dropouts)."""
+        return self._tms.samples_lost
+
+    @property
+    def time_s(self) -> float:
+        """Sim time of the present state, s."""
+        return self._tick_index * self.config.tick_s
+
+    @property
+    def running(self) -> bool:
+        """A weld is in plunge, feed or withdraw."""
+        return self.phase in RUNNING
+
+    @property
+    def weld_id(self) -> str:
+        """Id of the weld in progress (or the last one), "" before the first."""
+        return self._weld.weld_id if self._weld else ""
+
+    @property
+    def force_control_active(self) -> bool:
+        """The machine follows plunge commands now."""
+        return bool(self._weld and self.running and self._weld.force_control_active)
+
+    @property
+    def temperature_control_active(self) -> bool:
+        """The machine follows spindle commands now."""
+        return bool(self._weld and self.running and self._weld.temperature_control_active)
+
+    @property
+    def axis_depth_mm(self) -> float:
+        """Present plunge depth, mm below the surface."""
+        return self._axis.depth_mm
+
+    @property
+    def spindle_speed_rpm(self) -> float:
+        """Present spindle speed, 1/min."""
+        return self._spindle.speed_rpm
+
+    @property
+    def tool_temperature_c(self) -> float:
+        """True tool temperature T_F (not a sensor reading), degC."""
+        return self._thermal.temperature_c
+
+    @property
+    def preset(self) -> MaterialPreset:
+        """The material preset of the plant."""
+        return self._preset
+
+    # ----------------------------------------------------------------- set-up
+    def _set_plant(self, preset: MaterialPreset) -> None:
+        cfg = self.config
+        self._preset = preset
+        self._thermal = ThermalPlant(
+            preset.thermal,
+            sample_period_s=self._dt,
+            free_cooling_tau_s=cfg.free_cooling_tau_s,
+            ambient_c=cfg.ambient_c,
+        )
+
+    def _seed_noise(self, seed: int, *, origin_s: float) -> None:
+        streams = [np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(5)]
+        self._force_rng, self._torque_rng, tc_rng, latency_rng, phase_rng = streams
+        self._origin_tick = self._tick_index
+        self._tms.restart(origin_s, tc_rng, latency_rng)
+        self._spindle.angle_rad = float(phase_rng.uniform(0.0, 2.0 * math.pi))
+
+    def _event(self, text: str) -> None:
+        self._events.append(text)
+        self.message = text
+
+    def _set_phase(self, phase: Phase, message: str) -> None:
+        self.phase = phase
+        if self._weld is not None:
+            self._weld.phase_start_s = self.time_s
+        self._event(message)
+        self._pending_statuses.append(self.status())
+
+    # ----------------------------------------------------------------- requests
+    def start(self, job: WeldJobSpec) -> StartResult:
+        """Start a weld; rejected (machine unchanged) when ``job`` is invalid or a weld runs."""
+        if self.running:
+            return StartResult(
+                False, f"weld {self.weld_id!r} is running ({self.phase.name.lower()})"
+            )
+        resolved = resolve_job(job)
+        reason = validate_job(resolved, self.config.limits)
+        if reason:
+            return StartResult(False, reason)
+        self._welds_started += 1
+        weld_id = resolved.weld_id or f"weld-{self._welds_started:04d}"
+        resolved = replace(resolved, weld_id=weld_id)
+        cfg = self.config
+        now = self.time_s
+        self._set_plant(get_preset(resolved.material))
+        self._thermal.reset()
+        self._thermocouple.reset(cfg.ambient_c)
+        self._force.reset(depth_mm=cfg.cycle.approach_start_depth_mm)
+        self._axis.reset(cfg.cycle.approach_start_depth_mm)
+        self._spindle.reset()
+        self._seed_noise(resolved.seed, origin_s=now)
+        self._spindle.go_to(resolved.n_start_rpm)
+        self._faults = FaultInjector(cfg.faults)
+        self._faults.set_reference(now if cfg.faults.time_base == "weld" else None)
+        self._contact = False
+        self._force_filtered_n = 0.0
+        self._weld = _Weld(
+            job=resolved, weld_id=weld_id, preset=self._preset, start_s=now, phase_start_s=now
+        )
+        self._set_phase(Phase.PLUNGE, f"weld {weld_id} started")
+        return StartResult(True, "", weld_id)
+
+    def abort(self, reason: str) -> StartResult:
+        """Abort the running weld: retract the tool, stop the spindle.
+
+        Returns:
+            accepted = whether a weld was running; ``reason`` says why not.
+        """
+        if not self.running:
+            return StartResult(False, f"no weld running ({self.phase.name.lower()})", self.weld_id)
+        self._abort(f"aborted: {reason or 'requested'}")
+        return StartResult(True, "", self.weld_id)
+
+    def _abort(self, message: str) -> None:
+        self._retract()
+        self._set_phase(Phase.ABORTED, message)
+
+    def _retract(self) -> None:
+        weld = self._weld
+        assert weld is not None
+        weld.force_control_active = False
+        weld.temperature_control_active = False
+        cyc = self.config.cycle
+        self._axis.move_to(cyc.retract_depth_mm, rate_mm_s=cyc.retract_rate_mm_s)
+        self._spindle.go_to(0.0)
+
+    def _count(self, name: str) -> None:
+        self.totals = self.totals.bump(name)
+        if self._weld is not None:
+            self._weld.counters = self._weld.counters.bump(name)
+
+    def command_spindle(
+        self, mode: int, *, speed_rpm: float = math.nan, acceleration_rpm_s: float = math.nan
+    ) -> CommandOutcome:
+        """A ``SpindleCommand``: go to ``speed_rpm`` (SPEED) or accelerate (ACCELERATION).
+
+        Followed only while ``temperature_control_active``; clamped to the spindle's limits.
+        """
+        if mode not in (SpindleMode.SPEED, SpindleMode.ACCELERATION):
+            self._count("commands_invalid")
+            return CommandOutcome.INVALID
+        value = speed_rpm if mode == SpindleMode.SPEED else acceleration_rpm_s
+        if not math.isfinite(value):
+            self._count("commands_non_finite")
+            return CommandOutcome.NON_FINITE
+        weld = self._weld
+        if weld is None or not self.temperature_control_active:
+            self._count("commands_ignored_inactive")
+            return CommandOutcome.INACTIVE
+        weld.last_spindle_command_s = self.time_s
+        weld.speed_holding = False
+        limits = self.config.limits
+        if mode == SpindleMode.SPEED:
+            applied = min(max(value, 0.0), limits.spindle_speed_max_rpm)
+            self._spindle.go_to(applied)
+        else:
+            top = limits.spindle_acceleration_max_rpm_s
+            applied = min(max(value, -top), top)
+            self._spindle.accelerate(applied)
+        if applied != value:
+            self._count("spindle_commands_clamped")
+            return CommandOutcome.CLAMPED
+        return CommandOutcome.APPLIED
+
+    def command_plunge(self, depth_mm: float) -> CommandOutcome:
+        """A ``PlungeCommand``: move to ``depth_mm`` (clamped to the depth range and rate).
+
+        Followed only while ``force_control_active``. A target farther than the rate limit
+        allows in one tick counts as clamped (the axis moves at the limit).
+        """
+        if not math.isfinite(depth_mm):
+            self._count("commands_non_finite")
+            return CommandOutcome.NON_FINITE
+        weld = self._weld
+        if weld is None or not self.force_control_active:
+            self._count("commands_ignored_inactive")
+            return CommandOutcome.INACTIVE
+        weld.last_plunge_command_s = self.time_s
+        weld.force_holding = False
+        limits = self.config.limits
+        target = min(max(depth_mm, limits.depth_min_mm), limits.depth_max_mm)
+        step_limit = limits.plunge_rate_max_mm_s * self.config.tick_s
+        too_fast = abs(target - self._axis.depth_mm) > step_limit + 1e-9
+        self._axis.move_to(target, rate_mm_s=limits.plunge_rate_max_mm_s)
+        if target != depth_mm or too_fast:
+            self._count("plunge_commands_clamped")
+            return CommandOutcome.CLAMPED
+        return CommandOutcome.APPLIED
+
+    # ----------------------------------------------------------------- status
+    def status(self) -> StatusSnapshot:
+        """The weld status now."""
+        weld = self._weld
+        return StatusSnapshot(
+            stamp_s=self.time_s,
+            weld_id=self.weld_id,
+            phase=self.phase,
+            contact=self._contact,
+            force_control_active=self.force_control_active,
+            temperature_control_active=self.temperature_control_active,
+            phase_elapsed_s=self.time_s - weld.phase_start_s if weld else 0.0,
+            message=self.message,
+            job=weld.job if weld else None,
+            counters=weld.counters if weld else Counters(),
+        )
+
+    def _axis_snapshot(self, feed_rate_mm_min: float) -> AxisSnapshot:
+        weld = self._weld
+        return AxisSnapshot(
+            stamp_s=self.time_s,
+            weld_id=self.weld_id if self.running else "",
+            phase=self.phase,
+            spindle_speed_rpm=self._spindle.speed_rpm,
+            spindle_acceleration_rpm_s=self._spindle.acceleration_rpm_s,
+            plunge_depth_mm=self._axis.depth_mm,
+            plunge_rate_mm_s=self._axis.rate_mm_s,
+            feed_rate_mm_min=feed_rate_mm_min,
+            seam_position_mm=weld.seam_position_mm if weld else 0.0,
+            seam_length_mm=weld.job.seam_length_mm if weld else 0.0,
+        )
+
+    # ----------------------------------------------------------------- tick
+    def advance(self) -> TickOutput:
+        """Integrate one tick and return what the machine publishes for it."""
+        t0 = self.time_s
+        self._watchdog(t0)
+        self._machine_motions()
+        feed_rate = self._feed_rate()
+        times = t0 + self._rel
+        sample_times = times[:-1]
+
+        speeds, angles = self._spindle.step_block(self._rel)
+        depths = self._axis.step_block(self._rel)
+        preset = self._preset
+        softening = float(
+            softening_factor(self._thermal.temperature_c, preset.aluminium, preset.mechanics)
+        )
+        mech = preset.mechanics
+        force_true = self._force.step_block(
+            depths[:-1], mech.stiffness_cold_n_per_mm * softening, angles[:-1]
+        )
+        torque_true = friction_torque_nm(
+            force_true, mech.friction_coefficient_cold * softening
+        ) * self._faults.torque_factor(sample_times, self._dt)
+        power = spindle_power_w(torque_true, speeds[:-1])
+        temps = self._thermal.step_block(power, feed_rate, force_true > 0.0)
+        readings = self._thermocouple.step_block(temps)
+        temperature_blocks = tuple(
+            self._tms.step_block(
+                (self._tick_index - self._origin_tick) * self.config.tick_s,
+                self._rel,
+                readings,
+                self._faults,
+            )
+        )
+        force_meas, torque_meas = self._dynamometer(sample_times, force_true, torque_true)
+        block = ForceTorqueBlock(
+            first_sequence=self._sample_index,
+            stamp_s=t0,
+            sample_period_s=self._dt,
+            axial_force_n=force_meas,
+            torque_nm=torque_meas,
+        )
+        self._sample_index += self._n
+        if self._weld is not None and self.phase == Phase.FEED:
+            self._weld.seam_position_mm = min(
+                self._weld.seam_position_mm + feed_rate / 60.0 * self.config.tick_s,
+                self._weld.job.seam_length_mm,
+            )
+        self._tick_index += 1
+        self._update_contact(force_meas)
+        self._cycle_logic()
+        statuses = self._due_statuses()
+        events = tuple(self._events)
+        self._events.clear()
+        return TickOutput(
+            time_s=self.time_s,
+            force_torque=block,
+            temperature_blocks=temperature_blocks,
+            axis=self._axis_snapshot(self._feed_rate()),
+            statuses=statuses,
+            events=events,
+            tool_temperature_c=self._thermal.temperature_c,
+        )
+
+    def _dynamometer(
+        self, sample_times: FloatArray, force_true: FloatArray, torque_true: FloatArray
+    ) -> tuple[FloatArray, FloatArray]:
+        sensors = self.config.sensors
+        force = force_true + self._force_rng.normal(
+            0.0, sensors.force_noise_n * sensors.noise_scale, self._n
+        )
+        torque = torque_true + self._torque_rng.normal(
+            0.0, sensors.torque_noise_nm * sensors.noise_scale, self._n
+        )
+        force = self._faults.apply("force", sample_times, force, self._dt)
+        torque = self._faults.apply("torque", sample_times, torque, self._dt)
+        return force, torque
+
+    def _feed_rate(self) -> float:
+        weld = self._weld
+        if weld is None or self.phase != Phase.FEED:
+            return 0.0
+        return weld.job.feed_rate_mm_min
+
+    def _machine_motions(self) -> None:
+        """The machine's own moves at the start of a tick: approach, open-loop speed."""
+        weld = self._weld
+        if weld is None or not self.running:
+            return
+        if self.phase == Phase.PLUNGE and weld.stage == "spinup":
+            if self._spindle.speed_rpm >= weld.job.n_start_rpm - 1e-9:
+                weld.stage = "approach"
+                self._axis.move_to(
+                    self.config.limits.depth_max_mm, rate_mm_s=self.config.cycle.approach_rate_mm_s
+                )
+                self._event("spindle at n_start, approaching")
+        elif self.phase == Phase.FEED and not weld.job.temperature_control:
+            rpm = scheduled_speed_rpm(weld.job, weld.seam_position_mm)
+            if rpm != weld.scheduled_rpm:
+                weld.scheduled_rpm = rpm
+                self._spindle.go_to(
+                    rpm, acceleration_rpm_s=self.config.cycle.schedule_acceleration_rpm_s
+                )
+                self._event(f"speed schedule: {rpm:g} 1/min at x = {weld.seam_position_mm:.1f} mm")
+
+    def _watchdog(self, now: float) -> None:
+        """Hold (then abort) when an expected controller has gone silent (sim time)."""
+        weld = self._weld
+        if weld is None or not self.running:
+            return
+        cyc = self.config.cycle
+        checks = (
+            (
+                "force",
+                weld.force_control_active,
+                weld.last_plunge_command_s,
+                cyc.force_hold_s,
+                cyc.force_abort_s,
+            ),
+            (
+                "temperature",
+                weld.temperature_control_active,
+                weld.last_spindle_command_s,
+                cyc.temperature_hold_s,
+                cyc.temperature_abort_s,
+            ),
+        )
+        for name, active, last_s, hold_s, abort_s in checks:
+            if not active or not self.running:
+                continue
+            silent = now - last_s
+            if silent > abort_s + _EPS_S:
+                self._count("watchdog_aborts")
+                self._abort(f"aborted: {name} controller silent for {silent:.2f} s")
+            elif silent > hold_s + _EPS_S:
+                holding = weld.force_holding if name == "force" else weld.speed_holding
+                if not holding:
+                    self._count("watchdog_holds")
+                    if name == "force":
+                        weld.force_holding = True
+                        self._axis.hold()
+                    else:
+                        weld.speed_holding = True
+                        self._spindle.hold()
+                    self._event(f"watchdog: {name} controller silent, holding")
+
+    def _update_contact(self, force_meas: FloatArray) -> None:
+        finite = force_meas[np.isfinite(force_meas)]
+        if len(finite) == 0:
+            return
+        mean = float(finite.mean())
+        self._contact = mean > self.config.cycle.contact_force_n
+        decay = math.exp(-self.config.tick_s / self.config.cycle.force_filter_tau_s)
+        self._force_filtered_n = decay * self._force_filtered_n + (1.0 - decay) * mean
+
+    def _cycle_logic(self) -> None:
+        """Phase transitions at the end of a tick."""
+        weld = self._weld
+        if weld is None:
+            return
+        now = self.time_s
+        cyc = self.config.cycle
+        if self.phase == Phase.PLUNGE:
+            if now - weld.start_s > cyc.plunge_timeout_s + _EPS_S:
+                self._abort(f"aborted: F_set not reached within {cyc.plunge_timeout_s:g} s")
+                return
+            if weld.stage == "approach" and self._contact:
+                weld.stage = "contact"
+                self._axis.hold()
+                weld.force_control_active = True
+                weld.last_plunge_command_s = now
+                self._force_filtered_n = max(self._force_filtered_n, cyc.contact_force_n)
+                self._event(f"contact at depth {self._axis.depth_mm:.3f} mm")
+                self._pending_statuses.append(self.status())
+            elif weld.stage == "contact":
+                near = abs(self._force_filtered_n - weld.job.force_setpoint_n) <= (
+                    cyc.force_tolerance_n
+                )
+                if not near:
+                    weld.near_setpoint_since_s = None
+                elif weld.near_setpoint_since_s is None:
+                    weld.near_setpoint_since_s = now
+                elif now - weld.near_setpoint_since_s >= cyc.dwell_s - _EPS_S:
+                    self._start_feed(weld, now)
+        elif self.phase == Phase.FEED:
+            if weld.seam_position_mm >= weld.job.seam_length_mm - 1e-9:
+                self._retract()
+                self._set_phase(Phase.WITHDRAW, f"seam end at x = {weld.seam_position_mm:g} mm")
+        elif self.phase == Phase.WITHDRAW:
+            retracted = self._axis.depth_mm <= self.config.cycle.retract_depth_mm + 1e-9
+            if retracted and self._spindle.speed_rpm <= 0.0:
+                self._set_phase(Phase.DONE, f"weld {weld.weld_id} done")
+
+    def _start_feed(self, weld: _Weld, now: float) -> None:
+        weld.temperature_control_active = weld.job.temperature_control
+        weld.last_spindle_command_s = now
+        self._spindle.hold()
+        if self.config.faults.time_base == "feed":
+            self._faults.set_reference(now)
+        self._set_phase(Phase.FEED, "feed started")
+
+    def _due_statuses(self) -> tuple[StatusSnapshot, ...]:
+        now = self.time_s
+        periodic = self.running and now - self._last_status_s >= (
+            self.config.cycle.status_period_s - _EPS_S
+        )
+        statuses = tuple(self._pending_statuses)
+        self._pending_statuses.clear()
+        if periodic and not (statuses and statuses[-1].stamp_s == now):
+            statuses = (*statuses, self.status())
+        if statuses:
+            self._last_status_s = now
+        return statuses

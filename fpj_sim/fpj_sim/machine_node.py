@@ -1,0 +1,162 @@
+"""The ``machine`` node: the simulated FPJ machine on the ROS graph (owns /clock)."""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+
+from fpj_common import qos, topics
+from fpj_common.node_main import run_node
+from fpj_common.params import declare_parameters
+from fpj_common.stamps import from_seconds, to_seconds
+from fpj_interfaces.msg import (
+    AxisState,
+    ForceTorque,
+    LockstepAck,
+    PlungeCommand,
+    SpindleCommand,
+    ToolTemperature,
+    WeldStatus,
+)
+from fpj_interfaces.srv import AbortWeld, StartWeld
+from fpj_sim import conversions as conv
+from fpj_sim.core.lockstep import LockstepGate
+from fpj_sim.core.machine import MachineSim
+from fpj_sim.core.settings import NodeSettings, build_settings
+from fpj_sim.node_params import SPECS
+
+
+class MachineNode(Node):
+    """Integrates the machine tick by tick and publishes its sensors, state and clock."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        """Declare parameters (refuse to start on bad ones), set up topics and the ticker."""
+        super().__init__("machine", **kwargs)
+        self.settings: NodeSettings = declare_parameters(self, SPECS, build_settings, self._apply)
+        self.machine = MachineSim(self.settings.machine)
+        self.gate = LockstepGate(self.settings.lockstep_participants)
+        self._pending_machine_config = None
+        pub = self.create_publisher
+        self._pub_clock = pub(Clock, topics.CLOCK, qos.CLOCK)
+        self._pub_ft = pub(ForceTorque, topics.FORCE_TORQUE, qos.SENSOR)
+        self._pub_temp = pub(ToolTemperature, topics.TOOL_TEMPERATURE, qos.SENSOR)
+        self._pub_axis = pub(AxisState, topics.AXIS_STATE, qos.SENSOR)
+        self._pub_status = pub(WeldStatus, topics.WELD_STATUS, qos.STATUS)
+        self._pub_diag = pub(DiagnosticArray, topics.MACHINE_DIAGNOSTICS, qos.DIAGNOSTICS)
+        sub = self.create_subscription
+        sub(SpindleCommand, topics.SPINDLE_COMMAND, self._on_spindle, qos.COMMAND)
+        sub(PlungeCommand, topics.PLUNGE_COMMAND, self._on_plunge, qos.COMMAND)
+        sub(LockstepAck, topics.LOCKSTEP_ACK, self._on_ack, qos.DIAGNOSTICS)
+        self.create_service(StartWeld, topics.START_WELD, self._on_start)
+        self.create_service(AbortWeld, topics.ABORT_WELD, self._on_abort)
+        self._ticker = None
+        self._wait_started = time.monotonic()
+        self._next_diag_s = 0.0
+        self._pub_clock.publish(Clock(clock=from_seconds(0.0)))
+        self._pub_status.publish(conv.status_msg(self.machine.status()))
+        self._start_ticker()
+
+    def _apply(self, settings: NodeSettings) -> None:
+        """A live parameter change: ticker and gate now, the machine config between welds."""
+        self.settings = settings
+        self.gate = LockstepGate(settings.lockstep_participants)
+        self._pending_machine_config = settings.machine
+        self._start_ticker()
+
+    def _start_ticker(self) -> None:
+        if self._ticker is not None:
+            self.destroy_timer(self._ticker)
+        tick = self.settings.machine.tick_s
+        if self.settings.clock_mode == "realtime":
+            self._ticker = self.create_timer(tick / self.settings.real_time_factor, self._tick)
+        else:
+            self._ticker = self.create_timer(0.001, self._lockstep_poll)
+
+    def _lockstep_poll(self) -> None:
+        if self.gate.may_advance_past(self.machine.time_s):
+            self._tick()
+        elif time.monotonic() - self._wait_started > self.settings.lockstep_timeout_s:
+            self.gate.record_timeout()
+            wait = self.gate.describe_wait(self.machine.time_s)
+            self.get_logger().warning(f"lock-step timeout at {self.machine.time_s:.2f} s: {wait}")
+            self._tick()
+
+    def _maybe_lockstep_tick(self) -> None:
+        lockstep = self.settings.clock_mode == "lockstep"
+        if lockstep and self.gate.may_advance_past(self.machine.time_s):
+            self._tick()
+
+    def _tick(self) -> None:
+        out = self.machine.advance()
+        self._pub_ft.publish(conv.force_torque_msg(out.force_torque))
+        for block in out.temperature_blocks:
+            self._pub_temp.publish(conv.temperature_msg(block))
+        self._pub_axis.publish(conv.axis_msg(out.axis))
+        for status in out.statuses:
+            self._pub_status.publish(conv.status_msg(status))
+        for event in out.events:
+            self.get_logger().info(f"{out.time_s:.2f} s: {event}")
+        if out.time_s >= self._next_diag_s - 1e-9:
+            self._next_diag_s = out.time_s + self.settings.diagnostics_period_s
+            self._publish_diagnostics(out.time_s)
+        self._wait_started = time.monotonic()
+        self._pub_clock.publish(Clock(clock=from_seconds(out.time_s)))
+
+    def _publish_diagnostics(self, time_s: float) -> None:
+        self._pub_diag.publish(
+            conv.diagnostics_msg(
+                time_s,
+                self.machine,
+                lockstep_timeouts=self.gate.timeouts,
+                clock_mode=self.settings.clock_mode,
+            )
+        )
+
+    def _on_spindle(self, msg: SpindleCommand) -> None:
+        self.gate.on_command(msg.source, msg.sequence)
+        self.machine.command_spindle(
+            msg.mode, speed_rpm=msg.speed_rpm, acceleration_rpm_s=msg.acceleration_rpm_s
+        )
+        self._maybe_lockstep_tick()
+
+    def _on_plunge(self, msg: PlungeCommand) -> None:
+        self.gate.on_command(msg.source, msg.sequence)
+        self.machine.command_plunge(msg.depth_mm)
+        self._maybe_lockstep_tick()
+
+    def _on_ack(self, msg: LockstepAck) -> None:
+        self.gate.on_ack(msg.participant, to_seconds(msg.next_step), msg.commands_sent)
+        self._maybe_lockstep_tick()
+
+    def _on_start(self, request: StartWeld.Request, response: StartWeld.Response) -> Any:
+        if self._pending_machine_config is not None and not self.machine.running:
+            self.machine.set_config(self._pending_machine_config)
+            self._pending_machine_config = None
+        job = conv.job_from_msg(request.job, default_material=self.settings.default_material)
+        result = self.machine.start(job)
+        response.accepted, response.reason, response.weld_id = (
+            result.accepted,
+            result.reason,
+            result.weld_id,
+        )
+        if not result.accepted:
+            self.get_logger().warning(f"weld rejected: {result.reason}")
+        return response
+
+    def _on_abort(self, request: AbortWeld.Request, response: AbortWeld.Response) -> Any:
+        result = self.machine.abort(request.reason)
+        response.accepted, response.message = result.accepted, result.reason
+        return response
+
+
+def main(args: list[str] | None = None) -> None:
+    """Entry point of ``ros2 run fpj_sim machine``."""
+    run_node(MachineNode, args)
+
+
+if __name__ == "__main__":
+    main()
