@@ -21,9 +21,9 @@ setup(
     zip_safe=True,
     maintainer="fpj developers",
     maintainer_email="fpj@example.org",
-    description="1D FDM multi-layer estimator of the joining temperature T_J and its feed-forward.",
+    description="1D FDM multi-layer estimator of the joining temperature T_J, feed-forward.",
     license="Apache-2.0",
     entry_points={
-        "console_scripts": [],
+        "console_scripts": ["tj_estimator = fpj_thermal.tj_estimator_node:main"],
     },
 )
