@@ -154,6 +154,13 @@ def main() -> None:
         f"  max |first move - tight optimum| = {max(out['err_tight']):.4f} 1/min/s, "
         f"median {np.median(out['err_tight']):.2e}"
     )
+    goals = (
+        ("median OSQP step <= 0.2 ms", _ms(out["ours_osqp"], 50) <= 0.2),
+        ("p99 OSQP step <= 1 ms", _ms(out["ours_osqp"], 99) <= 1.0),
+        ("first move within 1 rpm/s of the tight optimum", max(out["err_tight"]) <= 1.0),
+    )
+    for name, met in goals:
+        print(f"  goal {name}: {'met' if met else 'NOT met'}")
     if casadi is None:
         print("  CasADi + qpOASES: not installed (pip install casadi) - reference skipped")
     else:

@@ -24,6 +24,9 @@ setup(
     description="Model-predictive force and temperature control of friction press joining.",
     license="Apache-2.0",
     entry_points={
-        "console_scripts": [],
+        "console_scripts": [
+            "temperature_mpc = fpj_control.temperature_mpc_node:main",
+            "force_mpc = fpj_control.force_mpc_node:main",
+        ],
     },
 )

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+from collections import Counter
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray
@@ -25,7 +26,7 @@ from fpj_interfaces.msg import (
 from fpj_interfaces.srv import AbortWeld, StartWeld
 from fpj_sim import conversions as conv
 from fpj_sim.core.lockstep import LockstepGate
-from fpj_sim.core.machine import MachineSim
+from fpj_sim.core.machine import MachineSim, TickOutput
 from fpj_sim.core.settings import NodeSettings, build_settings
 from fpj_sim.node_params import SPECS
 
@@ -40,6 +41,9 @@ class MachineNode(Node):
         self.machine = MachineSim(self.settings.machine)
         self.gate = LockstepGate(self.settings.lockstep_participants)
         self._pending_machine_config = None
+        #: messages published per topic (the recorder's counter check), and the last tick
+        self.published: Counter[str] = Counter()
+        self.last_tick: TickOutput | None = None
         pub = self.create_publisher
         self._pub_clock = pub(Clock, topics.CLOCK, qos.CLOCK)
         self._pub_ft = pub(ForceTorque, topics.FORCE_TORQUE, qos.SENSOR)
@@ -50,7 +54,7 @@ class MachineNode(Node):
         sub = self.create_subscription
         sub(SpindleCommand, topics.SPINDLE_COMMAND, self._on_spindle, qos.COMMAND)
         sub(PlungeCommand, topics.PLUNGE_COMMAND, self._on_plunge, qos.COMMAND)
-        sub(LockstepAck, topics.LOCKSTEP_ACK, self._on_ack, qos.DIAGNOSTICS)
+        sub(LockstepAck, topics.LOCKSTEP_ACK, self._on_ack, qos.LOCKSTEP)
         self.create_service(StartWeld, topics.START_WELD, self._on_start)
         self.create_service(AbortWeld, topics.ABORT_WELD, self._on_abort)
         self._ticker = None
@@ -91,13 +95,21 @@ class MachineNode(Node):
             self._tick()
 
     def _tick(self) -> None:
-        out = self.machine.advance()
+        out = self.last_tick = self.machine.advance()
         self._pub_ft.publish(conv.force_torque_msg(out.force_torque))
         for block in out.temperature_blocks:
             self._pub_temp.publish(conv.temperature_msg(block))
         self._pub_axis.publish(conv.axis_msg(out.axis))
         for status in out.statuses:
             self._pub_status.publish(conv.status_msg(status))
+        self.published.update(
+            {
+                topics.FORCE_TORQUE: 1,
+                topics.TOOL_TEMPERATURE: len(out.temperature_blocks),
+                topics.AXIS_STATE: 1,
+                topics.WELD_STATUS: len(out.statuses),
+            }
+        )
         for event in out.events:
             self.get_logger().info(f"{out.time_s:.2f} s: {event}")
         if out.time_s >= self._next_diag_s - 1e-9:

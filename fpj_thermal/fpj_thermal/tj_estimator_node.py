@@ -58,7 +58,7 @@ class TjEstimatorNode(Node):
         """Create the node (``node_kwargs`` go to ``Node``: context, parameter_overrides)."""
         super().__init__("tj_estimator", **node_kwargs)
         self.p = declare_parameters(self, PARAMS, build, self._apply)
-        self.lockstep = LockstepParticipant(self)
+        self.lockstep = LockstepParticipant(self, step_s=self.p["update_period_s"])
         self.phase, self.weld_id, self.x_mm, self.v_mm_min = WeldStatus.PHASE_IDLE, "", 0.0, 0.0
         self.job_material, self.job_targets = "", (NAN, NAN)
         self._ff_key: tuple = ()

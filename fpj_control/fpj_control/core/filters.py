@@ -116,9 +116,10 @@ class SampleBuffer:
         return float(np.mean(self._v[good]))
 
     def window_line(self, window_s: float) -> float:
-        """Least-squares line through the finite samples of the last ``window_s``, evaluated at
-        the newest one (NaN if none): filters noise like the mean without its lag of half a
-        window on a ramp. Falls back to the newest sample with fewer than 3 samples.
+        """Least-squares line through the last ``window_s`` of finite samples, at the newest.
+
+        Filters noise like the mean without its lag of half a window on a ramp. NaN without
+        samples; the newest sample with fewer than 3 samples.
         """
         t_latest = self.latest_time_s
         if not math.isfinite(t_latest):

@@ -453,9 +453,10 @@ class LtvMpc:
         )
 
     def qp_data(self) -> tuple[sp.csc_matrix, FloatArray, sp.csc_matrix, FloatArray, FloatArray]:
-        """The QP of the last step ``(P upper triangle, q, A, l, u)`` in scaled variables,
-        to solve it with another solver (benchmarks); the first move is ``x[first_move_index]``
-        times ``config.input_scale``.
+        """The QP of the last step ``(P upper triangle, q, A, l, u)`` in scaled variables.
+
+        For solving it with another solver (benchmarks); the first move is
+        ``x[first_move_index]`` times ``config.input_scale``.
         """
         a_mat = self._a_template.copy()
         a_mat.data = self._ax.copy()
@@ -593,11 +594,13 @@ class LtvMpc:
             affine: ``w`` (n_x) or per stage (n_p x n_x); ``None`` = zero.
             previous_input: the input applied last (n_u); ``None`` = the safe input.
             safe_input: the move on a fallback (n_u); ``None`` = ``config.safe_input``.
-            output_min, output_max: hard output bounds of this step, (n_y) or per stage
+            output_min: hard lower output bounds of this step, (n_y) or per stage
                 (n_p x n_y), replacing the configured ones; only outputs configured with a
                 finite hard bound have constraint rows (others are ignored). ``None`` = the
                 configured bounds.
-            soft_output_min, soft_output_max: the same for the soft bounds.
+            output_max: hard upper output bounds, like ``output_min``.
+            soft_output_min: soft lower output bounds, like ``output_min``.
+            soft_output_max: soft upper output bounds, like ``output_min``.
 
         Returns:
             The result; ``fallback`` is set (with the safe move) when the data are not finite

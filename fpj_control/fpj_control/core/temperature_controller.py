@@ -260,8 +260,9 @@ class TemperatureController:
         return self._mpc
 
     def reset(self) -> None:
-        """Forget the estimate and the last input (keep the sample buffers): the next step
-        starts bumplessly from the measured speed.
+        """Forget the estimate and the last input (keep the sample buffers).
+
+        The next step starts bumplessly from the measured speed.
         """
         self._kf = None
         self._last_model = None
@@ -456,10 +457,11 @@ class TemperatureController:
     def _reachable_setpoint(
         self, setpoint_c: float, torque_nm: float, feed_rate_mm_min: float, disturbance_c: float
     ) -> float:
-        """Target calculation: the set-point clipped to the steady temperatures reachable
-        within ``[n_min, n_max]`` (eq. (7) at rest, plus ``d``) and to ``T_max``, widened by
-        ``unreachable_margin_c`` so that the MPC still drives the speed to its bound. Keeps
-        the QP well conditioned for an unreachable set-point.
+        """Target calculation: the set-point clipped to the reachable steady temperatures.
+
+        Reachable within ``[n_min, n_max]`` (eq. (7) at rest, plus ``d``) and below ``T_max``,
+        widened by ``unreachable_margin_c`` so that the MPC still drives the speed to its
+        bound. Keeps the QP well conditioned for an unreachable set-point.
         """
         cfg = self.config
         ends = [
@@ -474,8 +476,9 @@ class TemperatureController:
         return min(max(setpoint_c, lo), hi)
 
     def _reachable_speed_bounds(self, speed_rpm: float) -> tuple[FloatArray, FloatArray]:
-        """Hard speed bounds per stage, relaxed to what ``|u| <= u_max`` can reach from
-        ``speed_rpm``: the QP stays feasible when the speed starts outside the band.
+        """Hard speed bounds per stage, relaxed to what ``|u| <= u_max`` reaches from ``n``.
+
+        The QP stays feasible when the speed ``speed_rpm`` starts outside the band.
         """
         cfg = self.config
         n_p = cfg.prediction_horizon

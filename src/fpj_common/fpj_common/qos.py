@@ -23,11 +23,19 @@ STATUS = QoSProfile(
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.TRANSIENT_LOCAL,
 )
-#: controller diagnostics, thermal estimates, set-points, lock-step acks
+#: controller diagnostics, thermal estimates, set-points
 DIAGNOSTICS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST, depth=200, reliability=ReliabilityPolicy.RELIABLE
 )
 #: /clock as published by the machine (readable by reliable and best-effort subscribers)
 CLOCK = QoSProfile(
     history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE
+)
+#: lock-step acks: transient local, so the machine also gets the acks participants sent
+#: when they came up (before discovery matched them)
+LOCKSTEP = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=20,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
 )

@@ -1,0 +1,198 @@
+"""temperature_mpc node in one process: a scripted machine (the reference plant) and /clock."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+pytestmark = pytest.mark.ros
+
+rclpy = pytest.importorskip("rclpy")
+msgs = pytest.importorskip("fpj_interfaces.msg")
+if not hasattr(msgs, "SpindleCommand"):  # the source folder seen as a namespace package
+    pytest.skip("fpj_interfaces not built: source scripts/env.sh", allow_module_level=True)
+
+TICK = 0.02
+
+
+def _seconds(stamp) -> float:
+    return round(stamp.sec + stamp.nanosec * 1e-9, 6)
+
+
+def _stamp(time_cls, seconds: float):
+    ns = round(seconds * 1e9)
+    return time_cls(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+def _make_node(context, **params):
+    from rclpy.parameter import Parameter
+
+    from fpj_control.temperature_mpc_node import TemperatureMpcNode
+
+    overrides = [Parameter("use_sim_time", value=True)]
+    overrides += [Parameter(name, value=value) for name, value in params.items()]
+    return TemperatureMpcNode(context=context, parameter_overrides=overrides)
+
+
+def test_node_closed_loop_fallbacks_and_setpoints(ros_context, executor, spin) -> None:
+    from builtin_interfaces.msg import Time
+    from rosgraph_msgs.msg import Clock
+
+    from fpj_common import qos, topics
+    from fpj_control.core.reference_plant import TemperaturePlant
+    from fpj_control.core.temperature_model import TABLE2_PEHD_6082
+
+    node = _make_node(ros_context)
+    driver = rclpy.create_node("machine_script", context=ros_context)
+    executor.add_node(node)
+    executor.add_node(driver)
+    pub = {
+        "clock": driver.create_publisher(Clock, topics.CLOCK, qos.CLOCK),
+        "tf": driver.create_publisher(msgs.ToolTemperature, topics.TOOL_TEMPERATURE, qos.SENSOR),
+        "ft": driver.create_publisher(msgs.ForceTorque, topics.FORCE_TORQUE, qos.SENSOR),
+        "axis": driver.create_publisher(msgs.AxisState, topics.AXIS_STATE, qos.SENSOR),
+        "status": driver.create_publisher(msgs.WeldStatus, topics.WELD_STATUS, qos.STATUS),
+        "sp": driver.create_publisher(msgs.Setpoint, topics.TEMPERATURE_SETPOINT, qos.COMMAND),
+    }
+    cmds, diags, acks = [], [], []
+    driver.create_subscription(
+        msgs.SpindleCommand, topics.SPINDLE_COMMAND, cmds.append, qos.COMMAND
+    )
+    driver.create_subscription(
+        msgs.MpcDiagnostics, topics.TEMPERATURE_MPC_DIAGNOSTICS, diags.append, qos.DIAGNOSTICS
+    )
+    driver.create_subscription(msgs.LockstepAck, topics.LOCKSTEP_ACK, acks.append, qos.LOCKSTEP)
+    assert spin(
+        executor,
+        lambda: all(p.get_subscription_count() > 0 for k, p in pub.items() if k != "clock"),
+        timeout_s=10.0,
+    )
+
+    plant = TemperaturePlant(
+        TABLE2_PEHD_6082,
+        speed_rpm=500.0,
+        temperature_c=200.0,
+        torque_nm=25.0,
+        feed_rate_mm_min=450.0,
+        runout_amplitude_nm=1.0,
+    )
+    status = msgs.WeldStatus(weld_id="w1", phase=msgs.WeldStatus.PHASE_FEED)
+    status.job.temperature_setpoint_c = 260.0  # the job overrides the parameter (250)
+    pub["status"].publish(status)
+    u_applied = 0.0
+    for tick in range(1, round(7.0 / TICK) + 1):
+        t = tick * TICK
+        if math.isclose(t, 1.0):
+            status.temperature_control_active = True
+            pub["status"].publish(status)
+        if math.isclose(t, 3.0):
+            pub["sp"].publish(msgs.Setpoint(source="tj_estimator", value=240.0))
+        if status.temperature_control_active and cmds:
+            u_applied = cmds[-1].acceleration_rpm_s
+        s = plant.advance(u_applied, TICK)
+        if not 5.0 <= t < 6.0:  # the TMS goes silent for a second -> stale
+            block = msgs.ToolTemperature(sample_period_s=s.temperature.period_s)
+            block.header.stamp = _stamp(Time, s.temperature.t_first_s)
+            block.temperature_c = s.temperature.values.tolist()
+            pub["tf"].publish(block)
+        ft = msgs.ForceTorque(sample_period_s=s.torque.period_s)
+        ft.header.stamp = _stamp(Time, s.torque.t_first_s)
+        ft.torque_nm = s.torque.values.tolist()
+        ft.axial_force_n = [5000.0] * s.torque.values.size
+        pub["ft"].publish(ft)
+        axis = msgs.AxisState(phase=msgs.WeldStatus.PHASE_FEED, feed_rate_mm_min=450.0)
+        axis.header.stamp = _stamp(Time, t)
+        axis.spindle_speed_rpm = math.nan if 4.0 <= t < 4.3 else plant.speed_rpm
+        pub["axis"].publish(axis)
+        spin(executor, lambda: False, timeout_s=0.003, step_s=0.001)
+        pub["clock"].publish(Clock(clock=_stamp(Time, t)))
+        spin(executor, lambda: False, timeout_s=0.004, step_s=0.001)
+    spin(executor, lambda: len(acks) >= 70, timeout_s=5.0)
+
+    by_time = {_seconds(d.header.stamp): d for d in diags}
+    cmd_by_time = {_seconds(c.header.stamp): c for c in cmds}
+    ack_times = {_seconds(a.header.stamp) for a in acks}
+    assert len(by_time) >= 65  # a diagnostics message at every 0.1 s step
+    assert set(by_time) <= ack_times  # every step is acked, active or not
+    assert all(a.participant == "temperature_mpc" for a in acks)
+
+    def window(lo: float, hi: float) -> list:
+        return [d for tk, d in sorted(by_time.items()) if lo <= tk <= hi]
+
+    for d in window(0.1, 0.9):  # inactive: reason, no command
+        assert not d.active and "inactive" in d.reason
+        assert _seconds(d.header.stamp) not in cmd_by_time
+    active = [d for d in diags if d.active]
+    assert active and min(_seconds(d.header.stamp) for d in active) <= 1.1
+    for d in active:  # a command at every active step, within the limit
+        cmd = cmd_by_time[_seconds(d.header.stamp)]
+        assert cmd.mode == msgs.SpindleCommand.MODE_ACCELERATION
+        assert abs(cmd.acceleration_rpm_s) <= 500.0
+        assert cmd.acceleration_rpm_s == d.applied_input
+        assert cmd.source == "temperature_mpc"
+    assert [c.sequence for c in cmds] == list(range(1, len(cmds) + 1))
+    first = window(1.1, 1.1)[0]
+    assert not first.fallback
+    assert len(first.predicted_output) == 80 and len(first.planned_input) == 80
+    assert first.solver_status == "solved" and first.applied_input > 0.0  # heats up
+
+    assert all(d.setpoint == 260.0 for d in window(1.2, 2.9))  # the job's set-point
+    assert all(d.setpoint == 240.0 for d in window(3.2, 7.0))  # the topic's set-point
+    nan_steps = window(4.1, 4.2)
+    assert nan_steps and all(d.fallback and "speed not finite" in d.reason for d in nan_steps)
+    assert all(cmd_by_time[_seconds(d.header.stamp)].acceleration_rpm_s == 0.0 for d in nan_steps)
+    assert not any(d.fallback for d in window(4.5, 5.4))  # resumed
+    stale = window(5.6, 5.9)
+    assert stale and all(d.fallback and "temperature stale" in d.reason for d in stale)
+    assert all(cmd_by_time[_seconds(d.header.stamp)].acceleration_rpm_s == 0.0 for d in stale)
+    assert not any(d.fallback for d in window(6.3, 7.0))  # resumed
+    assert not any(d.fallback for d in window(1.1, 3.9))
+    assert abs(plant.temperature_c - 240.0) < 5.0  # it controls the plant
+
+
+def test_invalid_live_parameter_change_is_rejected(ros_context, executor) -> None:
+    from rclpy.parameter import Parameter
+
+    node = _make_node(ros_context)
+    executor.add_node(node)
+    for name, value, match in (
+        ("control_horizon", 100, "n_c must be in"),
+        ("prediction_horizon", 0, "n_p must be >= 1"),
+        ("tau_s", -1.0, "tau_s must be > 0"),
+        ("speed_min_rpm", 1300.0, "speed bounds crossed"),
+        ("model_path", "/nonexistent/model.yaml", "cannot read"),
+    ):
+        res = node.set_parameters([Parameter(name, value=value)])[0]
+        assert not res.successful and match in res.reason, (name, res.reason)
+    assert node.controller.config.control_horizon == 20
+    res = node.set_parameters([Parameter("prediction_horizon", value=40)])[0]
+    assert res.successful
+    assert node.controller.config.prediction_horizon == 40
+    assert node.controller.mpc.config.prediction_horizon == 40
+    assert node.set_parameters([Parameter("tau_s", value=12.0)])[0].successful
+    assert node.controller.config.model.tau_s == 12.0
+
+
+@pytest.mark.parametrize(
+    ("params", "match"),
+    [
+        ({"prediction_horizon": 0}, "n_p must be >= 1"),
+        ({"control_horizon": 81}, "n_c must be in"),
+        ({"tau_s": 0.0}, "tau_s must be > 0"),
+        ({"speed_min_rpm": 1200.0}, "speed bounds crossed"),
+    ],
+)
+def test_invalid_start_parameters_refuse_to_construct(ros_context, params, match) -> None:
+    with pytest.raises(ValueError, match=match):
+        _make_node(ros_context, **params)
+
+
+def test_default_model_is_the_installed_share_config() -> None:
+    from fpj_control.core.temperature_model import TABLE2_PEHD_6082, load_temperature_model
+    from fpj_control.temperature_mpc_node import model_file
+
+    path = model_file("")
+    assert path.is_file() and path.name == "temperature_model_pehd_6082.yaml"
+    assert "share" in path.parts  # the colcon install, not the source tree
+    assert load_temperature_model(path).tau_s == TABLE2_PEHD_6082.tau_s
