@@ -1,0 +1,233 @@
+"""Force MPC: run-out filter, set-point step, full welds with the temperature MPC, fallbacks."""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import math
+
+import numpy as np
+import pytest
+
+from fpj_control.core.filters import SampleBlock
+from fpj_control.core.force_controller import (
+    ForceController,
+    ForceControllerConfig,
+    RunoutFilter,
+)
+from fpj_control.core.temperature_controller import TemperatureController
+from fpj_control.errors import ControllerConfigError
+from fpj_control.identify_force import (
+    WeldTrace,
+    machine_blocks,
+    mpc_force_law,
+    revolution_mean_force_n,
+    run_weld,
+    weld_kpis,
+)
+from fpj_sim.core.config import MachineConfig
+from fpj_sim.core.jobs import WeldJobSpec
+from fpj_sim.core.machine import MachineSim, TickOutput
+from fpj_sim.core.materials import get_preset
+from fpj_sim.core.mechanics import softening_factor
+
+CFG = ForceControllerConfig()
+RATE_STEP_MM = CFG.depth_rate_max_mm_s * CFG.step_s
+
+
+@functools.cache
+def _weld(material: str, scheduling: bool) -> WeldTrace:
+    """A full weld with the force MPC and the temperature MPC (cached: shared by tests)."""
+    config = dataclasses.replace(CFG, temperature_scheduling=scheduling)
+    return run_weld(
+        WeldJobSpec(material=material, seed=5),
+        mpc_force_law(ForceController(config)),
+        temperature_controller=TemperatureController(),
+    )
+
+
+def _assert_commands_within_limits(trace: WeldTrace, config: ForceControllerConfig) -> None:
+    sent = trace.command_mm[np.isfinite(trace.command_mm)]
+    assert sent.size > 100
+    assert np.all(sent >= config.depth_min_mm) and np.all(sent <= config.depth_max_mm)
+    step = config.depth_rate_max_mm_s * config.step_s
+    assert np.max(np.abs(np.diff(sent))) <= step + 1e-12
+    # the first command after contact moves at most one rate step from the measured depth
+    first = int(np.flatnonzero(np.isfinite(trace.command_mm))[0])
+    assert abs(trace.command_mm[first] - trace.depth_mm[first]) <= step + 1e-12
+
+
+def test_runout_fit_removes_the_sinusoid_without_ramp_lag() -> None:
+    t = np.arange(0.0, 0.6, 0.001)
+    speed = 600.0 - 500.0 * t  # decelerating at 500 1/min/s, as the temperature MPC does
+    phase = 2.0 * math.pi / 60.0 * np.concatenate(([0.0], np.cumsum(0.001 * speed[:-1])))
+    level = 2000.0 + 400.0 * t  # a force ramp
+    force = level + 350.0 * np.sin(phase + 0.3)
+    fit = RunoutFilter(min_window_s=0.05, max_window_s=0.5, mode="fit")
+    mean = RunoutFilter(min_window_s=0.05, max_window_s=0.5, mode="mean")
+    for i in range(0, t.size, 20):
+        block = SampleBlock.of(t[i], 0.001, force[i : i + 20])
+        for f in (fit, mean):
+            f.add(block)
+            f.add_speed(t[i] + 0.019, speed[min(i + 19, t.size - 1)])
+    n_now = speed[-1]
+    assert fit.level(n_now) == pytest.approx(level[-1], abs=3.0)
+    assert abs(mean.level(n_now) - level[-1]) > 10.0  # the mean lags the ramp
+
+
+def test_setpoint_step_settles_within_depth_and_rate_limits() -> None:
+    config = dataclasses.replace(CFG, temperature_scheduling=True)
+    controller = ForceController(config)
+
+    def stepped(out: TickOutput, machine: MachineSim) -> float | None:
+        target = 2000.0 if out.time_s < 12.0 else 2400.0
+        return mpc_force_law(controller, setpoint_n=target)(out, machine)
+
+    trace = run_weld(
+        WeldJobSpec(material="pehd_6082", seed=3, seam_length_mm=120.0),
+        stepped,
+        temperature_controller=TemperatureController(),
+    )
+    _assert_commands_within_limits(trace, config)
+    level = revolution_mean_force_n(trace)
+    after = (trace.time_s > 12.0) & (trace.phase == 2)
+    t_after = trace.time_s[after] - 12.0
+    err = level[after] - 2400.0
+    assert np.max(err) < 100.0  # overshoot below the soft bound (150 N)
+    settled = t_after >= 1.0
+    assert np.max(np.abs(err[settled])) < 25.0  # settled within 1 s
+
+
+def test_unreachable_setpoint_holds_the_depth_limit() -> None:
+    config = dataclasses.replace(CFG, depth_max_mm=0.3)
+    trace = run_weld(
+        WeldJobSpec(material="pehd_6082", seed=4, seam_length_mm=80.0),
+        mpc_force_law(ForceController(config)),
+        config=MachineConfig(),
+        max_time_s=8.0,
+    )
+    _assert_commands_within_limits(trace, config)
+    assert np.nanmax(trace.command_mm) == pytest.approx(0.3)
+
+
+def test_full_weld_rejects_the_softening_with_the_temperature_mpc_active() -> None:
+    trace = _weld("pehd_6082", True)
+    assert trace.final_phase.name == "DONE"
+    kpis = weld_kpis(trace)
+    assert abs(kpis.mean_error_n) < 25.0
+    assert kpis.level_sigma_n < 10.0  # the controller does not chase the run-out
+    # sigma_F is what the run-out (and the sensor noise) cause on their own
+    preset = get_preset("pehd_6082")
+    machine = MachineConfig()
+    window = (trace.phase == 2) & (trace.seam_position_mm >= 60.0)
+    window &= trace.seam_position_mm <= trace.seam_length_mm - 10.0
+    stiffness = preset.mechanics.stiffness_cold_n_per_mm * softening_factor(
+        trace.temperature_c[window], preset.aluminium, preset.mechanics
+    )
+    runout_var = np.mean((stiffness * machine.force.runout_amplitude_mm) ** 2) / 2.0
+    expected = math.sqrt(runout_var + machine.sensors.force_noise_n**2)
+    assert kpis.sigma_n == pytest.approx(expected, rel=0.02)
+    assert trace.temperature_c[window].min() > 230.0  # the temperature MPC was in the loop
+    _assert_commands_within_limits(trace, CFG)
+
+
+@pytest.mark.parametrize("material", ["pehd_6082"])
+def test_temperature_scheduled_gain_reduces_the_heat_up_transient(material: str) -> None:
+    with_k_t = weld_kpis(_weld(material, True))
+    without = weld_kpis(_weld(material, False))
+    assert with_k_t.transient_iae_n_s < 0.85 * without.transient_iae_n_s
+    assert with_k_t.overshoot_n < 0.7 * without.overshoot_n
+    assert abs(without.mean_error_n) < 25.0  # offset-free either way
+
+
+def _steady_inputs(t: float, *, force: float = 2000.0, temperature: float = 240.0):
+    return {
+        "force": SampleBlock.of(t - 0.02, 0.001, np.full(20, force)),
+        "temperature": SampleBlock.of(t - 0.02, 1.0 / 220.0, np.full(4, temperature)),
+        "speed_rpm": 500.0,
+        "depth_mm": 0.4,
+    }
+
+
+def test_fallbacks_hold_the_depth_and_resume() -> None:
+    controller = ForceController(CFG)
+    t = 0.02
+    res = controller.make_step(t, **_steady_inputs(t), setpoint_n=2100.0)
+    assert not res.fallback and res.depth_mm > 0.4
+    last = res.depth_mm
+    for name, value, reason in (
+        ("speed_rpm", math.nan, "speed not finite"),
+        ("depth_mm", math.inf, "depth not finite"),
+        ("setpoint_n", math.nan, "set-point not finite"),
+        ("setpoint_n", -5.0, "not positive"),
+    ):
+        t += 0.02
+        inputs = {**_steady_inputs(t), "setpoint_n": 2100.0, name: value}
+        res = controller.make_step(t, **inputs)
+        assert res.fallback and reason in res.reason, (reason, res.reason)
+        assert res.depth_mm == last  # hold the last command
+        t += 0.02
+        res = controller.make_step(t, **_steady_inputs(t), setpoint_n=2100.0)
+        assert not res.fallback, res.reason  # resumes with good data
+        last = res.depth_mm
+    # invalid samples are skipped; when no valid one is newer than the stale limit: hold
+    for signal, bad, reason, steps in (
+        ("force", SampleBlock.of(0.0, 0.001, np.full(20, np.nan)), "force stale", 6),
+        ("temperature", SampleBlock.of(0.0, 1 / 220, np.full(4, np.inf)), "temperature stale", 26),
+    ):
+        for _ in range(steps):
+            t += 0.02
+            inputs = _steady_inputs(t)
+            inputs[signal] = dataclasses.replace(bad, t_first_s=t - 0.02)
+            last = res.depth_mm  # the older valid samples may still be used until stale
+            res = controller.make_step(t, **inputs, setpoint_n=2100.0)
+        assert res.fallback and reason in res.reason, res.reason
+        assert res.depth_mm == last  # hold
+        t += 0.02
+        res = controller.make_step(t, **_steady_inputs(t), setpoint_n=2100.0)
+        assert not res.fallback, res.reason
+        assert abs(res.depth_mm - last) <= RATE_STEP_MM + 1e-12
+        last = res.depth_mm
+
+
+def test_solver_failure_and_no_data_give_safe_moves() -> None:
+    failing = ForceController(dataclasses.replace(CFG, max_iter=1))
+    t = 0.02
+    res = failing.make_step(t, **_steady_inputs(t), setpoint_n=2500.0)
+    assert res.fallback and "solver status" in res.reason
+    assert res.depth_mm == 0.4  # held at the measured depth (no command before)
+    blind = ForceController(CFG)
+    res = blind.make_step(0.02, speed_rpm=500.0, depth_mm=math.nan, setpoint_n=2000.0)
+    assert res.fallback and math.isnan(res.depth_mm)  # nothing safe to send: send nothing
+
+
+def test_a_depth_outside_the_range_is_brought_back_inside() -> None:
+    controller = ForceController(CFG)
+    inputs = _steady_inputs(0.02)
+    inputs["depth_mm"] = 1.5  # deeper than depth_max_mm
+    res = controller.make_step(0.02, **inputs, setpoint_n=2000.0)
+    assert CFG.depth_min_mm <= res.depth_mm <= CFG.depth_max_mm
+
+
+@pytest.mark.parametrize(
+    ("change", "match"),
+    [
+        ({"depth_min_mm": 2.0}, "depth bounds crossed"),
+        ({"control_horizon": 40}, "n_c must be in"),
+        ({"prediction_horizon": 0}, "n_p must be >= 1"),
+        ({"runout_filter": "notch"}, "unknown"),
+        ({"depth_rate_max_mm_s": 0.0}, "must be > 0"),
+        ({"force_noise_n": math.nan}, "must be > 0"),
+    ],
+)
+def test_invalid_configs_are_rejected(change: dict, match: str) -> None:
+    with pytest.raises(ControllerConfigError, match=match):
+        dataclasses.replace(CFG, **change)
+
+
+def test_machine_blocks_convert_a_tick() -> None:
+    machine = MachineSim()
+    out = machine.advance()
+    force, torque, temps = machine_blocks(out)
+    assert force.values.size == 20 and torque.period_s == pytest.approx(0.001)
+    assert all(isinstance(b, SampleBlock) for b in temps)
