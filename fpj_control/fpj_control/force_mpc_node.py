@@ -100,7 +100,7 @@ class ForceMpcNode(Node):
             self.destroy_node()
             raise
         self.controller = ForceController(self.settings.controller)
-        self.lockstep = LockstepParticipant(self)
+        self.lockstep = LockstepParticipant(self, step_s=self.settings.controller.step_s)
         self.status: WeldStatus | None = None
         self.axis: AxisState | None = None
         self.topic_setpoint_n = NAN

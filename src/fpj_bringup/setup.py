@@ -26,6 +26,9 @@ setup(
     entry_points={
         "console_scripts": [
             "fpj-bag = fpj_bringup.cli:main",
+            "fpj-weld = fpj_bringup.weld_main:main",
+            "fpj-sysid = fpj_bringup.sysid_main:main",
+            "fpj-campaign = fpj_bringup.campaign:main",
             "weld_recorder = fpj_bringup.weld_recorder_node:main",
         ],
     },

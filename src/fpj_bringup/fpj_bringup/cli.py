@@ -103,6 +103,16 @@ def _cell(row: dict[str, Any], key: str, fmt: str) -> str:
         return str(value)
 
 
+def format_report_table(rows: Sequence[dict[str, Any]]) -> str:
+    """The KPI rows of ``WeldReport.row()`` as an aligned text table."""
+    table = [[h for h, _, _ in REPORT_COLUMNS]]
+    table += [[_cell(row, key, fmt) for _, key, fmt in REPORT_COLUMNS] for row in rows]
+    widths = [max(len(r[i]) for r in table) for i in range(len(REPORT_COLUMNS))]
+    return "\n".join(
+        "  ".join(cell.rjust(w) for cell, w in zip(line, widths, strict=True)) for line in table
+    )
+
+
 def _json_safe(row: dict[str, Any]) -> dict[str, Any]:
     return {
         k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in row.items()
@@ -112,11 +122,7 @@ def _json_safe(row: dict[str, Any]) -> dict[str, Any]:
 def cmd_report(args: argparse.Namespace) -> int:
     """KPIs over the stationary window, one row per bag; CSV / JSON on request."""
     rows = [_report(bag, args).row() for bag in args.bags]
-    table = [[h for h, _, _ in REPORT_COLUMNS]]
-    table += [[_cell(row, key, fmt) for _, key, fmt in REPORT_COLUMNS] for row in rows]
-    widths = [max(len(r[i]) for r in table) for i in range(len(REPORT_COLUMNS))]
-    for line in table:
-        print("  ".join(cell.rjust(w) for cell, w in zip(line, widths, strict=True)))
+    print(format_report_table(rows))
     if args.csv:
         with Path(args.csv).open("w", newline="") as f:
             writer = csv.DictWriter(f, fieldnames=list(rows[0]))

@@ -239,6 +239,16 @@ def load_weld_series(reader: WeldBagReader) -> WeldSeries:
             series.controllers[controller] = ControllerSeries(
                 t_s, solve, active.astype(bool), fallback.astype(bool), setpoint
             )
+    # without set-point topics, the set-point is what the active controller tracked
+    for controller, attr in (("temperature", "temperature_setpoint"), ("force", "force_setpoint")):
+        c = series.controllers.get(controller)
+        if getattr(series, f"{attr}_t_s").size == 0 and c is not None and c.active.any():
+            setattr(series, f"{attr}_t_s", c.t_s[c.active])
+            setattr(
+                series,
+                f"{attr}_{'c' if controller == 'temperature' else 'n'}",
+                c.setpoint[c.active],
+            )
     return series
 
 
@@ -302,6 +312,22 @@ def stationary_window(
     return start, end
 
 
+def revolution_average(
+    t_s: NDArray[np.float64], values: NDArray[np.float64], series: WeldSeries
+) -> NDArray[np.float64]:
+    """Centred moving average of ``values`` over one spindle revolution at each sample.
+
+    The spindle run-out is periodic in one revolution (n/60), so the average removes it and
+    leaves what the controller does at lower frequencies.
+    """
+    speed = np.interp(t_s, series.axis_t_s, series.spindle_speed_rpm)
+    period_s = 60.0 / np.maximum(speed, 1.0)
+    csum = np.concatenate(([0.0], np.cumsum(values)))
+    lo = np.searchsorted(t_s, t_s - period_s / 2.0)
+    hi = np.searchsorted(t_s, t_s + period_s / 2.0)
+    return (csum[hi] - csum[lo]) / np.maximum(hi - lo, 1)
+
+
 @dataclass(frozen=True)
 class SampleStats:
     """Mean, sample standard deviation (ddof=1), min, max and count of samples."""
@@ -357,6 +383,7 @@ class WeldReport:
     tool_temperature_c: SampleStats
     tool_temperature_invalid: int
     axial_force_n: SampleStats
+    axial_force_revolution_average_n: SampleStats
     joining_temperature_c: SampleStats
     peak_joining_temperature_max_c: float
     melt_layer_thickness_mm: SampleStats
@@ -465,6 +492,9 @@ def weld_report(series: WeldSeries, config: StationaryWindowConfig | None = None
         tool_temperature_c=t_stats,
         tool_temperature_invalid=int(t_values.size - t_stats.count),
         axial_force_n=f_stats,
+        axial_force_revolution_average_n=SampleStats.of(
+            revolution_average(series.axial_force_t_s, series.axial_force_n, series)[f_mask]
+        ),
         joining_temperature_c=SampleStats.of(series.joining_temperature_c[th_mask]),
         peak_joining_temperature_max_c=float(np.nanmax(peak))
         if np.isfinite(peak).any()

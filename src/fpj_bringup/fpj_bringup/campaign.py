@@ -1,0 +1,312 @@
+"""``fpj-campaign``: the paper's validation grids (Tables 4–6) on the simulated machine.
+
+Every row is one full weld through the in-process graph (lock-step, recorded). The
+controllers keep the PE-HD / EN AW-6082-T6 model for all three material combinations (the
+model uncertainty of section 6.2). Welds run in parallel worker processes, each with a ROS
+domain of its own. The result is a side-by-side table of the paper's values and ours
+(Markdown and CSV) with the goals of :mod:`fpj_bringup.checks` checked per row
+(|T̄_F − T_set| ≤ 2 K on Table 4, ≤ 3 K on Tables 5–6; |F̄_a − F_set| ≤ 25 N; σ_F no worse
+than the run-out causes; no clamp; weld DONE).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import math
+import multiprocessing
+import os
+import sys
+import time
+from collections.abc import Sequence
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from fpj_bringup.checks import (
+    FORCE_GOAL_N,
+    RUNOUT_SIGMA_FACTOR,
+    clamped_commands,
+    kpi_checks,
+    runout_sigma_ratio,
+)
+from fpj_bringup.errors import CampaignError
+
+#: (table, material, F_set N, v mm/min, T_set °C, paper T̄_F, σ_TF, F̄_a, σ_Fa)
+PAPER_ROWS: tuple[tuple[str, str, float, float, float, float, float, float, float], ...] = (
+    ("4", "pehd_6082", 2000, 150, 220, 221.7, 0.86, 2011.4, 256.9),
+    ("4", "pehd_6082", 2000, 150, 240, 241.6, 0.79, 2008.9, 295.4),
+    ("4", "pehd_6082", 2000, 150, 260, 261.8, 2.19, 2010.7, 312.6),
+    ("4", "pehd_6082", 2000, 225, 220, 222.4, 1.02, 2013.4, 201.4),
+    ("4", "pehd_6082", 2000, 225, 240, 242.5, 0.82, 2020.7, 257.6),
+    ("4", "pehd_6082", 2000, 225, 260, 262.5, 1.22, 2019.4, 325.2),
+    ("4", "pehd_6082", 2000, 450, 220, 221.2, 2.08, 1998.6, 186.9),
+    ("4", "pehd_6082", 2000, 450, 240, 241.3, 3.22, 2012.6, 224.9),
+    ("4", "pehd_6082", 2000, 450, 260, 258.4, 4.50, 2003.3, 220.6),
+    ("4", "pehd_6082", 2000, 600, 220, 219.2, 3.23, 1973.1, 260.8),
+    ("4", "pehd_6082", 2000, 600, 240, 236.9, 5.30, 2001.1, 261.3),
+    ("4", "pehd_6082", 2000, 600, 260, 255.0, 6.84, 1983.8, 279.8),
+    ("4", "pehd_6082", 2000, 675, 220, 217.4, 3.57, 1997.1, 196.8),
+    ("4", "pehd_6082", 2000, 675, 240, 249.6, 5.31, 1999.0, 227.7),
+    ("4", "pehd_6082", 2000, 675, 260, 254.5, 5.05, 1987.6, 231.4),
+    ("4", "pehd_6082", 2000, 750, 220, 216.3, 3.88, 2002.5, 219.1),
+    ("4", "pehd_6082", 2000, 750, 240, 234.1, 5.40, 1983.2, 229.0),
+    ("4", "pehd_6082", 2000, 750, 260, 251.3, 8.44, 2004.2, 249.4),
+    ("5", "pa6gf30_6082", 2000, 225, 260, 263.0, 1.52, 1991.3, 423.5),
+    ("5", "pa6gf30_6082", 2000, 225, 290, 292.6, 2.40, 2025.5, 211.7),
+    ("5", "pa6gf30_6082", 2000, 240, 260, 263.6, 2.34, 2010.6, 391.9),
+    ("5", "pa6gf30_6082", 2000, 240, 290, 291.8, 1.84, 2014.8, 218.5),
+    ("5", "pa6gf30_6082", 2000, 400, 260, 261.2, 4.21, 2009.9, 254.3),
+    ("5", "pa6gf30_6082", 2000, 400, 290, 289.6, 7.00, 1997.4, 220.1),
+    ("5", "pa6gf30_6082", 2000, 560, 260, 255.5, 4.72, 2001.5, 234.4),
+    ("5", "pa6gf30_6082", 2000, 560, 290, 286.9, 8.49, 2046.9, 274.1),
+    ("5", "pa6gf30_6082", 2000, 600, 260, 253.5, 4.94, 1974.6, 248.2),
+    ("5", "pa6gf30_6082", 2000, 600, 290, 284.1, 7.86, 1999.6, 297.1),
+    ("6", "ppscf_2024", 2500, 300, 300, 306.8, 11.0, 2510.8, 296.9),
+    ("6", "ppscf_2024", 2500, 300, 340, 346.1, 15.2, 2515.9, 246.7),
+    ("6", "ppscf_2024", 2500, 450, 300, 302.7, 11.3, 2515.7, 221.1),
+    ("6", "ppscf_2024", 2500, 450, 340, 336.5, 16.3, 2511.7, 128.6),
+)
+TABLES = ("4", "5", "6")
+
+
+@dataclass(frozen=True)
+class CampaignRow:
+    """One weld of the campaign with the paper's measured values."""
+
+    table: str
+    material: str
+    force_setpoint_n: float
+    feed_rate_mm_min: float
+    temperature_setpoint_c: float
+    paper_tool_temperature_c: float
+    paper_tool_temperature_std_c: float
+    paper_axial_force_n: float
+    paper_axial_force_std_n: float
+
+    @property
+    def n_start_rpm(self) -> float:
+        """Start speed: 200 1/min at 150 mm/min, else 500 1/min (section 6.1)."""
+        return 200.0 if self.feed_rate_mm_min <= 150.0 else 500.0
+
+    @property
+    def name(self) -> str:
+        """Weld id of the row, e.g. ``T4-v450-T240``."""
+        return f"T{self.table}-v{self.feed_rate_mm_min:g}-T{self.temperature_setpoint_c:g}"
+
+
+@dataclass(frozen=True)
+class RowResult:
+    """Our KPIs of one row (NaN where the weld gave none) and the goals."""
+
+    row: CampaignRow
+    phase: str
+    message: str
+    tool_temperature_c: float
+    tool_temperature_std_c: float
+    axial_force_n: float
+    axial_force_std_n: float
+    axial_force_revolution_std_n: float
+    joining_temperature_c: float
+    melt_layer_thickness_mm: float
+    clamps: int
+    wall_time_s: float
+    bag: str
+
+    goals: dict[str, bool]
+
+    @property
+    def runout_sigma_ratio(self) -> float:
+        """σ_F / σ_runout (1 = the run-out alone; see :mod:`fpj_bringup.checks`)."""
+        return runout_sigma_ratio(self.axial_force_std_n, self.axial_force_revolution_std_n)
+
+
+def campaign_rows(tables: Sequence[str] = ("4", "5", "6")) -> list[CampaignRow]:
+    """The paper's rows of the given tables."""
+    unknown = set(tables) - set(TABLES)
+    if unknown:
+        msg = f"unknown table(s) {sorted(unknown)}: the campaign has tables 4, 5 and 6"
+        raise CampaignError(msg)
+    return [CampaignRow(*r) for r in PAPER_ROWS if r[0] in tables]
+
+
+def run_row(row: CampaignRow, output_dir: Path, seam_length_mm: float, seed: int) -> RowResult:
+    """Run one row's weld in this process (own graph) and read its KPIs from the bag."""
+    from fpj_bringup.bag.analysis import load_weld_series, weld_report
+    from fpj_bringup.bag.errors import BagError
+    from fpj_bringup.bag.reader import WeldBagReader
+    from fpj_bringup.graph import GraphOptions, InProcessGraph
+    from fpj_sim.core.jobs import WeldJobSpec
+
+    job = WeldJobSpec(
+        weld_id=row.name,
+        material=row.material,
+        feed_rate_mm_min=row.feed_rate_mm_min,
+        force_setpoint_n=row.force_setpoint_n,
+        temperature_setpoint_c=row.temperature_setpoint_c,
+        n_start_rpm=row.n_start_rpm,
+        seam_length_mm=seam_length_mm,
+        seed=seed,
+    )
+    domain = int(os.environ.get("FPJ_CAMPAIGN_DOMAIN_ID", os.environ.get("ROS_DOMAIN_ID", "0")))
+    with InProcessGraph(GraphOptions(output_dir=output_dir, domain_id=domain)) as graph:
+        run = graph.run_weld(job)
+    nan = math.nan
+    kpis: dict[str, Any] = dict.fromkeys(("t", "t_std", "f", "f_std", "f_rev", "tj", "melt"), nan)
+    clamps = 0
+    goals = dict.fromkeys(("temperature", "force", "sigma_force", "clamps", "phases"), False)
+    try:
+        assert run.bag_path is not None
+        with WeldBagReader(run.bag_path) as reader:
+            report = weld_report(load_weld_series(reader))
+        kpis = {
+            "t": report.tool_temperature_c.mean,
+            "t_std": report.tool_temperature_c.std,
+            "f": report.axial_force_n.mean,
+            "f_std": report.axial_force_n.std,
+            "f_rev": report.axial_force_revolution_average_n.std,
+            "tj": report.joining_temperature_c.mean,
+            "melt": report.melt_layer_thickness_mm.mean,
+        }
+        clamps = int(clamped_commands(report))
+        goals = {name: check.ok for name, check in kpi_checks(report).items()}
+    except BagError:
+        pass  # an aborted weld may have no stationary window: the row shows NaN
+    return RowResult(
+        row=row,
+        phase=run.phase,
+        message=run.message,
+        tool_temperature_c=kpis["t"],
+        tool_temperature_std_c=kpis["t_std"],
+        axial_force_n=kpis["f"],
+        axial_force_std_n=kpis["f_std"],
+        axial_force_revolution_std_n=kpis["f_rev"],
+        joining_temperature_c=kpis["tj"],
+        melt_layer_thickness_mm=kpis["melt"],
+        clamps=clamps,
+        wall_time_s=run.wall_time_s,
+        bag=str(run.bag_path),
+        goals=goals,
+    )
+
+
+def _init_worker(domains: Any) -> None:
+    """Give each worker process a ROS domain of its own (before it initialises rclpy)."""
+    os.environ["FPJ_CAMPAIGN_DOMAIN_ID"] = str(domains.get())
+
+
+def run_campaign(
+    rows: Sequence[CampaignRow],
+    output_dir: Path,
+    *,
+    workers: int = 2,
+    seam_length_mm: float = 200.0,
+    seed: int = 0,
+) -> list[RowResult]:
+    """Run every row, ``workers`` welds at a time, each in its own process and domain."""
+    base = int(os.environ.get("ROS_DOMAIN_ID", "0"))
+    ctx = multiprocessing.get_context("spawn")
+    domains = ctx.Manager().Queue()
+    for k in range(workers):
+        domains.put((base + 1 + k) % 101 or 1)
+    with ProcessPoolExecutor(
+        max_workers=workers, mp_context=ctx, initializer=_init_worker, initargs=(domains,)
+    ) as pool:
+        futures = [
+            pool.submit(run_row, row, output_dir / "bags", seam_length_mm, seed) for row in rows
+        ]
+        return [f.result() for f in futures]
+
+
+COLUMNS = (
+    ("table", lambda r: r.row.table),
+    ("material", lambda r: r.row.material),
+    ("v mm/min", lambda r: f"{r.row.feed_rate_mm_min:g}"),
+    ("T_set °C", lambda r: f"{r.row.temperature_setpoint_c:g}"),
+    ("T̄_F paper", lambda r: f"{r.row.paper_tool_temperature_c:.1f}"),
+    ("T̄_F ours", lambda r: f"{r.tool_temperature_c:.1f}"),
+    ("σ_TF paper", lambda r: f"{r.row.paper_tool_temperature_std_c:.2f}"),
+    ("σ_TF ours", lambda r: f"{r.tool_temperature_std_c:.2f}"),
+    ("F̄_a paper", lambda r: f"{r.row.paper_axial_force_n:.1f}"),
+    ("F̄_a ours", lambda r: f"{r.axial_force_n:.1f}"),
+    ("σ_Fa paper", lambda r: f"{r.row.paper_axial_force_std_n:.1f}"),
+    ("σ_Fa ours", lambda r: f"{r.axial_force_std_n:.1f}"),
+    ("σ_F/σ_runout", lambda r: f"{r.runout_sigma_ratio:.3f}"),
+    ("T_J °C", lambda r: f"{r.joining_temperature_c:.1f}"),
+    ("melt mm", lambda r: f"{r.melt_layer_thickness_mm:.2f}"),
+    ("phase", lambda r: r.phase),
+    ("goals", lambda r: "met" if all(r.goals.values()) else _missed(r)),
+)
+
+
+def _missed(result: RowResult) -> str:
+    return "missed: " + ", ".join(k for k, ok in result.goals.items() if not ok)
+
+
+def write_tables(results: Sequence[RowResult], output_dir: Path) -> tuple[Path, Path]:
+    """Write ``campaign.md`` and ``campaign.csv`` (paper vs ours, one row per weld)."""
+    output_dir.mkdir(parents=True, exist_ok=True)
+    header = [name for name, _ in COLUMNS]
+    lines = [[fmt(r) for _, fmt in COLUMNS] for r in results]
+    md = output_dir / "campaign.md"
+    met = sum(all(r.goals.values()) for r in results)
+    text = [
+        "# fpj campaign: the paper's Tables 4–6 on the simulated machine",
+        "",
+        f"{met} of {len(results)} rows meet every goal (|T̄_F − T_set| ≤ 2 K on Table 4 and "
+        f"≤ 3 K on Tables 5–6, |F̄_a − F_set| ≤ {FORCE_GOAL_N:g} N, σ_F ≤ "
+        f"{RUNOUT_SIGMA_FACTOR:g}·σ_runout, no clamp, weld DONE). Stationary window: seam "
+        "60 mm to end − 10 mm. The controllers use the PE-HD / 6082 model on every row.",
+        "",
+        "| " + " | ".join(header) + " |",
+        "|" + "---|" * len(header),
+        *("| " + " | ".join(line) + " |" for line in lines),
+        "",
+    ]
+    md.write_text("\n".join(text), encoding="utf-8")
+    csv_path = output_dir / "campaign.csv"
+    with csv_path.open("w", newline="", encoding="utf-8") as f:
+        writer = csv.writer(f)
+        writer.writerow([*header, "bag", "wall_time_s"])
+        for r, line in zip(results, lines, strict=True):
+            writer.writerow([*line, r.bag, f"{r.wall_time_s:.2f}"])
+    return md, csv_path
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """Options of ``fpj-campaign``."""
+    parser = argparse.ArgumentParser(prog="fpj-campaign", description=__doc__.splitlines()[0])
+    parser.add_argument("--tables", default="4,5,6", help="comma-separated tables (4,5,6)")
+    parser.add_argument("--workers", type=int, default=2, help="parallel weld processes")
+    parser.add_argument("--seam-length", type=float, default=200.0, help="seam length, mm")
+    parser.add_argument("--seed", type=int, default=0, help="machine seed of every weld")
+    parser.add_argument("--output", type=Path, default=None, help="default runs/campaign-<UTC>")
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the campaign; exit 0 when every row meets its goals, 1 otherwise, 2 on errors."""
+    args = build_parser().parse_args(argv)
+    output = args.output or Path("runs") / time.strftime("campaign-%Y%m%dT%H%M%SZ", time.gmtime())
+    try:
+        if args.workers < 1:
+            msg = f"--workers must be >= 1, got {args.workers}"
+            raise CampaignError(msg)
+        rows = campaign_rows([t.strip() for t in args.tables.split(",") if t.strip()])
+        t0 = time.monotonic()
+        results = run_campaign(
+            rows, output, workers=args.workers, seam_length_mm=args.seam_length, seed=args.seed
+        )
+    except CampaignError as exc:
+        print(f"fpj-campaign: error: {exc}", file=sys.stderr)
+        return 2
+    md, csv_path = write_tables(results, output)
+    print(md.read_text(encoding="utf-8"))
+    print(f"fpj-campaign: {len(results)} welds in {time.monotonic() - t0:.0f} s wall")
+    print(f"fpj-campaign: tables {md} and {csv_path}")
+    return 0 if all(all(r.goals.values()) for r in results) else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

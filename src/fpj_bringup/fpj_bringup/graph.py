@@ -1,0 +1,310 @@
+"""The whole fpj graph in one process: every node on one executor, no launch, no subprocess.
+
+:class:`InProcessGraph` creates the machine, the force MPC, the temperature MPC, the T_J
+estimator and the weld recorder in a private rclpy context, starts welds through the machine's
+``StartWeld`` service and spins until the weld is DONE / ABORTED and its bag is closed. In
+lock-step mode the run is deterministic for a seed and as fast as the graph allows.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import rclpy
+from rclpy.clock import Clock, ClockType
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.experimental import EventsExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.task import Future
+
+from fpj_bringup.errors import GraphError
+from fpj_bringup.weld_recorder_node import WeldRecorder
+from fpj_common import topics
+from fpj_control.force_mpc_node import ForceMpcNode
+from fpj_control.temperature_mpc_node import TemperatureMpcNode
+from fpj_interfaces.msg import WeldStatus
+from fpj_interfaces.srv import StartWeld
+from fpj_sim import conversions
+from fpj_sim.core.jobs import WeldJobSpec
+from fpj_sim.machine_node import MachineNode
+from fpj_thermal.tj_estimator_node import TjEstimatorNode
+
+#: name of each participating node (their lock-step name is their node name)
+PARTICIPANTS = ("force_mpc", "temperature_mpc", "tj_estimator")
+PHASE_NAMES = {
+    WeldStatus.PHASE_IDLE: "IDLE",
+    WeldStatus.PHASE_PLUNGE: "PLUNGE",
+    WeldStatus.PHASE_FEED: "FEED",
+    WeldStatus.PHASE_WITHDRAW: "WITHDRAW",
+    WeldStatus.PHASE_DONE: "DONE",
+    WeldStatus.PHASE_ABORTED: "ABORTED",
+}
+ParamValues = Mapping[str, Any]
+
+
+@dataclass(frozen=True)
+class GraphOptions:
+    """How to run the graph.
+
+    Attributes:
+        output_dir: folder of the weld bags.
+        clock_mode: ``lockstep`` (deterministic, as fast as possible) or ``realtime``.
+        real_time_factor: sim seconds per wall second in realtime mode.
+        storage: bag storage, ``mcap`` or ``sqlite3``.
+        machine, force_mpc, temperature_mpc, tj_estimator, recorder: extra parameters of
+            each node (override the defaults and what the options set).
+        domain_id: ROS domain of the private context (``None``: ``ROS_DOMAIN_ID``).
+        weld_timeout_s: longest wall time of one weld.
+        executor: ``events`` (rclpy's C++ events executor, about twice as fast) or
+            ``single`` (the classic SingleThreadedExecutor); both give the same weld.
+    """
+
+    output_dir: Path
+    clock_mode: str = "lockstep"
+    real_time_factor: float = 1.0
+    storage: str = "mcap"
+    machine: ParamValues = field(default_factory=dict)
+    force_mpc: ParamValues = field(default_factory=dict)
+    temperature_mpc: ParamValues = field(default_factory=dict)
+    tj_estimator: ParamValues = field(default_factory=dict)
+    recorder: ParamValues = field(default_factory=dict)
+    domain_id: int | None = None
+    weld_timeout_s: float = 900.0
+    executor: str = "events"
+
+    def __post_init__(self) -> None:
+        if self.clock_mode not in ("lockstep", "realtime"):
+            msg = f"clock_mode must be lockstep or realtime, got {self.clock_mode!r}"
+            raise GraphError(msg)
+        if self.executor not in ("events", "single"):
+            msg = f"executor must be events or single, got {self.executor!r}"
+            raise GraphError(msg)
+        if not (math.isfinite(self.real_time_factor) and self.real_time_factor > 0):
+            msg = f"real_time_factor must be > 0, got {self.real_time_factor}"
+            raise GraphError(msg)
+
+
+@dataclass(frozen=True)
+class Progress:
+    """What the runner reports while a weld runs."""
+
+    sim_time_s: float
+    phase: str
+    seam_fraction: float
+    tool_temperature_c: float
+    axial_force_n: float
+    spindle_speed_rpm: float
+
+
+@dataclass(frozen=True)
+class WeldRun:
+    """Outcome of one weld run through the graph."""
+
+    weld_id: str
+    phase: str
+    message: str
+    bag_path: Path | None
+    sim_time_s: float
+    wall_time_s: float
+    published: Mapping[str, int]
+
+
+def _overrides(defaults: ParamValues, extra: ParamValues) -> list[Parameter]:
+    values = {**defaults, **extra}
+    return [Parameter(name, value=value) for name, value in values.items()]
+
+
+class InProcessGraph:
+    """All fpj nodes in one process on one single-threaded executor."""
+
+    def __init__(self, options: GraphOptions) -> None:
+        """Create the context and the nodes (nothing runs until :meth:`run_weld`)."""
+        self.options = options
+        self.context = Context()
+        rclpy.init(context=self.context, domain_id=options.domain_id)
+        self.executor = (
+            EventsExecutor(context=self.context)
+            if options.executor == "events"
+            else SingleThreadedExecutor(context=self.context)
+        )
+        sim = {"use_sim_time": True}
+        try:
+            self.machine = MachineNode(
+                context=self.context,
+                parameter_overrides=_overrides(
+                    {
+                        "clock_mode": options.clock_mode,
+                        "real_time_factor": options.real_time_factor,
+                        "lockstep_participants": list(PARTICIPANTS),
+                    },
+                    options.machine,
+                ),
+            )
+            self.force_mpc = ForceMpcNode(
+                context=self.context, parameter_overrides=_overrides(sim, options.force_mpc)
+            )
+            self.temperature_mpc = TemperatureMpcNode(
+                context=self.context,
+                parameter_overrides=_overrides(sim, options.temperature_mpc),
+            )
+            self.tj_estimator = TjEstimatorNode(
+                context=self.context, parameter_overrides=_overrides(sim, options.tj_estimator)
+            )
+            self.recorder = WeldRecorder(
+                context=self.context,
+                parameter_overrides=_overrides(
+                    {
+                        **sim,
+                        "output_dir": str(options.output_dir),
+                        "storage": options.storage,
+                        "close_delay_s": 0.3,
+                    },
+                    options.recorder,
+                ),
+            )
+            self._client_node = Node("fpj_runner", context=self.context)
+            self._steady = Clock(clock_type=ClockType.STEADY_TIME)
+        except BaseException:
+            self.context.try_shutdown()
+            raise
+        self.nodes: Sequence[Node] = (
+            self.machine,
+            self.force_mpc,
+            self.temperature_mpc,
+            self.tj_estimator,
+            self.recorder,
+            self._client_node,
+        )
+        for node in self.nodes:
+            self.executor.add_node(node)
+        self._start = self._client_node.create_client(StartWeld, topics.START_WELD)
+
+    def __enter__(self) -> InProcessGraph:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def close(self) -> None:
+        """Destroy the nodes (an open bag is closed as interrupted) and the context."""
+        for node in self.nodes:
+            self.executor.remove_node(node)
+            node.destroy_node()
+        self.executor.shutdown()
+        self.context.try_shutdown()
+
+    def spin_until(self, done: Callable[[], bool], timeout_s: float) -> bool:
+        """Spin the executor until ``done()`` or ``timeout_s`` of wall time.
+
+        ``done`` is polled by a 5 ms wall timer, so the executor's own loop runs in between
+        (far faster than returning to Python after every callback).
+        """
+        if done():
+            return True
+        future = Future()
+
+        def poll() -> None:
+            if done() and not future.done():
+                future.set_result(True)
+
+        timer = self._client_node.create_timer(0.005, poll, clock=self._steady)
+        try:
+            self.executor.spin_until_future_complete(future, timeout_sec=timeout_s)
+        finally:
+            self._client_node.destroy_timer(timer)
+        return done()
+
+    def _wait_for_recorder(self, timeout_s: float = 10.0) -> None:
+        """Until the recorder subscribes to every fpj topic that has a publisher now."""
+        wanted = {
+            name
+            for name, _types in self._client_node.get_topic_names_and_types()
+            if name in topics.WELD_TOPICS
+        }
+
+        def ready() -> bool:
+            self.recorder.discover()
+            subscribed = {name for name, sub in self.recorder._subs.items() if sub is not None}
+            return wanted <= subscribed
+
+        if not self.spin_until(ready, timeout_s):
+            msg = f"the recorder did not subscribe to {sorted(wanted)} within {timeout_s} s"
+            raise GraphError(msg)
+        # let discovery match the recorder's readers with every writer before the weld
+        until = time.monotonic() + 0.3
+        self.spin_until(lambda: time.monotonic() > until, 1.0)
+
+    def run_weld(
+        self, job: WeldJobSpec, *, progress: Callable[[Progress], None] | None = None
+    ) -> WeldRun:
+        """Start ``job``, spin until it is DONE / ABORTED and its bag is closed.
+
+        Raises:
+            GraphError: the machine rejected the job, or the weld timed out.
+        """
+        if not self.spin_until(self._start.service_is_ready, 10.0):
+            msg = "the machine's start_weld service is not available"
+            raise GraphError(msg)
+        self._wait_for_recorder()
+        bags_before = len(self.recorder.closed_bags)
+        request = StartWeld.Request(job=conversions.job_to_msg(job))
+        future = self._start.call_async(request)
+        if not self.spin_until(future.done, 10.0):
+            msg = "start_weld did not answer within 10 s"
+            raise GraphError(msg)
+        response = future.result()
+        if not response.accepted:
+            msg = f"the machine rejected the job: {response.reason}"
+            raise GraphError(msg)
+        wall0 = time.monotonic()
+        sim0 = self.machine.machine.time_s
+        next_report = [0.0]
+        ended: list[tuple[float, float]] = []  # (sim, wall) when the weld ended
+
+        def finished() -> bool:
+            sim = self.machine.machine
+            if progress is not None and time.monotonic() >= next_report[0]:
+                next_report[0] = time.monotonic() + 0.5
+                progress(self._progress())
+            if not ended and sim.phase in (WeldStatus.PHASE_DONE, WeldStatus.PHASE_ABORTED):
+                ended.append((sim.time_s, time.monotonic()))
+            return bool(ended) and len(self.recorder.closed_bags) > bags_before
+
+        if not self.spin_until(finished, self.options.weld_timeout_s):
+            msg = f"weld {response.weld_id} did not finish within {self.options.weld_timeout_s} s"
+            raise GraphError(msg)
+        if progress is not None:
+            progress(self._progress())
+        status = self.machine.machine.status()
+        return WeldRun(
+            weld_id=response.weld_id,
+            phase=PHASE_NAMES[status.phase],
+            message=status.message,
+            bag_path=Path(self.recorder.closed_bags[-1]),
+            sim_time_s=ended[0][0] - sim0,
+            wall_time_s=ended[0][1] - wall0,
+            published=dict(self.machine.published),
+        )
+
+    def _progress(self) -> Progress:
+        sim, tick = self.machine.machine, self.machine.last_tick
+        if tick is None:
+            nan = math.nan
+            return Progress(sim.time_s, PHASE_NAMES[sim.phase], nan, nan, nan, nan)
+        axis = tick.axis
+        seam = axis.seam_length_mm
+        return Progress(
+            sim_time_s=tick.time_s,
+            phase=PHASE_NAMES[axis.phase],
+            seam_fraction=axis.seam_position_mm / seam if seam > 0 else math.nan,
+            tool_temperature_c=tick.tool_temperature_c,
+            axial_force_n=float(tick.force_torque.axial_force_n.mean()),
+            spindle_speed_rpm=axis.spindle_speed_rpm,
+        )
