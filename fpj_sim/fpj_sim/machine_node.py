@@ -83,6 +83,8 @@ class MachineNode(Node):
             self._ticker = self.create_timer(0.001, self._lockstep_poll)
 
     def _lockstep_poll(self) -> None:
+        if not self.machine.running:
+            return  # lock-step time stands still between welds (see _maybe_lockstep_tick)
         if self.gate.may_advance_past(self.machine.time_s):
             self._tick()
         elif time.monotonic() - self._wait_started > self.settings.lockstep_timeout_s:
@@ -92,8 +94,14 @@ class MachineNode(Node):
             self._tick()
 
     def _maybe_lockstep_tick(self) -> None:
+        """Tick now if lock-step allows it.
+
+        Between welds lock-step time stands still: a weld then starts at a sim time that does
+        not depend on how long the graph waited (discovery, service calls), so a run is
+        identical for a seed, bit for bit.
+        """
         lockstep = self.settings.clock_mode == "lockstep"
-        if lockstep and self.gate.may_advance_past(self.machine.time_s):
+        if lockstep and self.machine.running and self.gate.may_advance_past(self.machine.time_s):
             self._tick()
 
     def _tick(self) -> None:
@@ -168,6 +176,8 @@ class MachineNode(Node):
         )
         if not result.accepted:
             self.get_logger().warning(f"weld rejected: {result.reason}")
+        else:
+            self._wait_started = time.monotonic()  # lock-step: time resumes now
         return response
 
     def _on_abort(self, request: AbortWeld.Request, response: AbortWeld.Response) -> Any:

@@ -47,14 +47,33 @@ def test_same_seed_identical_sequences_other_seed_differs() -> None:
 
 def test_determinism_does_not_depend_on_the_idle_time_before_the_start() -> None:
     signals = []
+    unaligned = MachineConfig()
+    unaligned = replace(unaligned, cycle=replace(unaligned.cycle, start_alignment_s=0.02))
     for idle_ticks in (0, 37):
-        machine = MachineSim()
+        machine = MachineSim(unaligned)
         for _ in range(idle_ticks):
             machine.advance()
         machine.start(SHORT)
         signals.append(_signals(_record(machine, ScriptedController(2000.0), 400)))
     for a, b in zip(*signals, strict=True):
         np.testing.assert_array_equal(a, b)
+
+
+def test_an_accepted_weld_begins_at_the_next_aligned_second() -> None:
+    machine = MachineSim()  # start alignment 1 s
+    for _ in range(37):
+        machine.advance()
+    result = machine.start(SHORT)
+    assert result.accepted
+    assert machine.running and machine.phase == Phase.IDLE
+    assert not machine.start(SHORT).accepted  # a weld is already accepted
+    begun = None
+    for _ in range(20):
+        out = machine.advance()
+        if machine.phase == Phase.PLUNGE:
+            begun = out.force_torque.stamp_s
+            break
+    assert begun == pytest.approx(1.0)
 
 
 def test_blocks_have_the_contract_rates_and_sequences() -> None:

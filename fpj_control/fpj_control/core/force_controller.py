@@ -427,6 +427,7 @@ class ForceController:
         self._kf = None
         self._last_a = self._last_b = None
         self._last_command = math.nan
+        self._mpc.reset()
 
     def observe(
         self,

@@ -436,9 +436,26 @@ class LtvMpc:
         self._q[self._s_off :] = cfg.soft_weight_linear
         self._last_a: FloatArray | None = None
         self._last_b: FloatArray | None = None
+        self._setup_solver()
+
+    def reset(self) -> None:
+        """Forget the warm start and OSQP's adapted step size.
+
+        Afterwards a solve depends only on its own data, not on what was solved before:
+        controllers call it when they (re)activate, so that a weld's result does not depend on
+        the steps solved before it (lock-step runs stay identical for a seed).
+        """
+        self._setup_solver()
+
+    def _setup_solver(self) -> None:
+        """(Re)create the OSQP solver on the QP's current values (same sparsity pattern)."""
+        cfg = self.config
+        a_mat = self._a_template.copy()
+        a_mat.data = self._ax.copy()
+        self._last_a = self._last_b = None
         self._solver = osqp.OSQP()
         self._solver.setup(
-            p_mat,
+            self._p_mat,
             self._q,
             a_mat,
             self._l,

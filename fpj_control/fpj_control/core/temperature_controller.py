@@ -267,6 +267,7 @@ class TemperatureController:
         self._kf = None
         self._last_model = None
         self._last_u = 0.0
+        self._mpc.reset()
 
     def observe(
         self,

@@ -86,9 +86,13 @@ class CycleConfig:
         force_abort_s: ... this long -> abort, s.
         temperature_hold_s: spindle commands silent this long while expected -> hold speed, s.
         temperature_abort_s: ... this long -> abort, s.
+        start_alignment_s: an accepted weld begins at the next tick whose sim time is a
+            multiple of this (every controller step divides it, so each weld meets the
+            controllers at the same phase: lock-step runs are identical for a seed), s.
     """
 
     approach_start_depth_mm: float = -1.0
+    start_alignment_s: float = 1.0
     approach_rate_mm_s: float = 0.5
     contact_force_n: float = 100.0
     force_filter_tau_s: float = 0.25

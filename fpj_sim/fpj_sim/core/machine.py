@@ -184,6 +184,7 @@ class MachineSim:
         self._n = cfg.samples_per_tick
         self._rel = np.arange(self._n + 1) * self._dt
         self._tick_index = 0
+        self._pending_job: WeldJobSpec | None = None
         self._sample_index = 0
         self._welds_started = 0
         self.phase = Phase.IDLE
@@ -247,8 +248,8 @@ class MachineSim:
 
     @property
     def running(self) -> bool:
-        """A weld is in plunge, feed or withdraw."""
-        return self.phase in RUNNING
+        """A weld is accepted (waiting for its aligned start) or in plunge, feed or withdraw."""
+        return self._pending_job is not None or self.phase in RUNNING
 
     @property
     def weld_id(self) -> str:
@@ -327,7 +328,21 @@ class MachineSim:
             return StartResult(False, reason)
         self._welds_started += 1
         weld_id = resolved.weld_id or f"weld-{self._welds_started:04d}"
-        resolved = replace(resolved, weld_id=weld_id)
+        self._pending_job = replace(resolved, weld_id=weld_id)
+        if self._start_due():
+            self._begin_pending()
+        return StartResult(True, "", weld_id)
+
+    def _start_due(self) -> bool:
+        """Whether this tick's start time is a multiple of the start alignment."""
+        align = max(1, round(self.config.cycle.start_alignment_s / self.config.tick_s))
+        return self._tick_index % align == 0
+
+    def _begin_pending(self) -> None:
+        """Begin the accepted weld now: reset the plant, reseed the noise, PLUNGE."""
+        resolved, self._pending_job = self._pending_job, None
+        assert resolved is not None
+        weld_id = resolved.weld_id
         cfg = self.config
         now = self.time_s
         self._set_plant(get_preset(resolved.material))
@@ -346,7 +361,6 @@ class MachineSim:
             job=resolved, weld_id=weld_id, preset=self._preset, start_s=now, phase_start_s=now
         )
         self._set_phase(Phase.PLUNGE, f"weld {weld_id} started")
-        return StartResult(True, "", weld_id)
 
     def abort(self, reason: str) -> StartResult:
         """Abort the running weld: retract the tool, stop the spindle.
@@ -356,6 +370,8 @@ class MachineSim:
         """
         if not self.running:
             return StartResult(False, f"no weld running ({self.phase.name.lower()})", self.weld_id)
+        if self._pending_job is not None:
+            self._begin_pending()  # accepted but not begun yet: begin, then abort at once
         self._abort(f"aborted: {reason or 'requested'}")
         return StartResult(True, "", self.weld_id)
 
@@ -470,6 +486,8 @@ class MachineSim:
     # ----------------------------------------------------------------- tick
     def advance(self) -> TickOutput:
         """Integrate one tick and return what the machine publishes for it."""
+        if self._pending_job is not None and self._start_due():
+            self._begin_pending()
         t0 = self.time_s
         self._watchdog(t0)
         self._machine_motions()

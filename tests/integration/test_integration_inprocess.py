@@ -1,0 +1,57 @@
+"""The whole graph in one process: a full weld meets its goals; lock-step is deterministic."""
+
+from __future__ import annotations
+
+import importlib.util
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+
+HERE = Path(__file__).resolve().parent
+_spec = importlib.util.spec_from_file_location("inprocess_weld", HERE / "inprocess_weld.py")
+assert _spec and _spec.loader
+inprocess_weld = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(inprocess_weld)
+
+
+def test_full_weld_in_one_process_meets_every_goal(tmp_path: Path) -> None:
+    checks = inprocess_weld.run_and_check(tmp_path)
+    failed = {name: c.detail for name, c in checks.items() if not c.ok}
+    assert not failed, failed
+    assert {"temperature", "force", "sigma_force", "clamps", "phases", "recorded"} <= set(checks)
+
+
+def _short_weld_series(tmp_path: Path, executor: str) -> object:
+    from fpj_bringup.bag.analysis import load_weld_series
+    from fpj_bringup.bag.reader import WeldBagReader
+    from fpj_bringup.graph import GraphOptions, InProcessGraph
+    from fpj_sim.core.jobs import WeldJobSpec
+
+    job = WeldJobSpec(feed_rate_mm_min=750.0, seam_length_mm=80.0, seed=3, weld_id="short")
+    options = GraphOptions(output_dir=tmp_path / executor, executor=executor)
+    with InProcessGraph(options) as graph:
+        run = graph.run_weld(job)
+    assert run.phase == "DONE", run.message
+    with WeldBagReader(run.bag_path) as reader:
+        return load_weld_series(reader)
+
+
+def test_lockstep_weld_is_identical_on_both_executors(tmp_path: Path) -> None:
+    """Same seed -> the same samples, commands and estimates, whichever executor spins."""
+    a = _short_weld_series(tmp_path, "events")
+    b = _short_weld_series(tmp_path, "single")
+    for name in (
+        "tool_temperature_c",
+        "axial_force_n",
+        "torque_nm",
+        "spindle_speed_rpm",
+        "plunge_depth_mm",
+        "seam_position_mm",
+        "joining_temperature_c",
+    ):
+        x, y = getattr(a, name), getattr(b, name)
+        assert x.size > 50, name
+        np.testing.assert_array_equal(x, y, err_msg=name)
