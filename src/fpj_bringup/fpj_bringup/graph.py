@@ -64,6 +64,7 @@ class GraphOptions:
         weld_timeout_s: longest wall time of one weld.
         executor: ``events`` (rclpy's C++ events executor, about twice as fast) or
             ``single`` (the classic SingleThreadedExecutor); both give the same weld.
+        log_level: level of the nodes' log output (``debug`` .. ``fatal``).
     """
 
     output_dir: Path
@@ -78,10 +79,14 @@ class GraphOptions:
     domain_id: int | None = None
     weld_timeout_s: float = 900.0
     executor: str = "events"
+    log_level: str = "warn"
 
     def __post_init__(self) -> None:
         if self.clock_mode not in ("lockstep", "realtime"):
             msg = f"clock_mode must be lockstep or realtime, got {self.clock_mode!r}"
+            raise GraphError(msg)
+        if self.log_level not in ("debug", "info", "warn", "error", "fatal"):
+            msg = f"log_level must be debug, info, warn, error or fatal, got {self.log_level!r}"
             raise GraphError(msg)
         if self.executor not in ("events", "single"):
             msg = f"executor must be events or single, got {self.executor!r}"
@@ -128,7 +133,11 @@ class InProcessGraph:
         """Create the context and the nodes (nothing runs until :meth:`run_weld`)."""
         self.options = options
         self.context = Context()
-        rclpy.init(context=self.context, domain_id=options.domain_id)
+        rclpy.init(
+            args=["--ros-args", "--log-level", options.log_level],
+            context=self.context,
+            domain_id=options.domain_id,
+        )
         self.executor = (
             EventsExecutor(context=self.context)
             if options.executor == "events"

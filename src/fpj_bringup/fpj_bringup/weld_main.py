@@ -70,6 +70,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="output folder (default runs/weld-<UTC time>)",
     )
     run.add_argument("--quiet", action="store_true", help="no progress lines")
+    run.add_argument("--verbose", action="store_true", help="the nodes' info log output too")
     return parser
 
 
@@ -124,6 +125,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         real_time_factor=args.rtf,
         storage=args.storage,
         executor=args.executor,
+        log_level="info" if args.verbose else "warn",
     )
     job = job_from_args(args)
     print(f"fpj-weld: {job.material}, v={job.feed_rate_mm_min:g} mm/min, ", end="")
