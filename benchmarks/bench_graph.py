@@ -33,9 +33,8 @@ def main() -> None:
     for seam in (100.0, 200.0, 400.0):
         base_sim, base_wall = run("single", seam, out)
         sim, wall = run("events", seam, out)
-        print(
-            f"{seam:8.0f} {'single':>8} {base_sim:7.1f} {base_wall:7.2f} {base_sim / base_wall:6.1f}"
-        )
+        rtf = base_sim / base_wall
+        print(f"{seam:8.0f} {'single':>8} {base_sim:7.1f} {base_wall:7.2f} {rtf:6.1f}")
         print(
             f"{seam:8.0f} {'events':>8} {sim:7.1f} {wall:7.2f} {sim / wall:6.1f} "
             f"{wall / base_wall:6.2f}"
