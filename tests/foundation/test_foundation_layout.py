@@ -41,6 +41,21 @@ def declared_executables(package_dir: Path) -> dict[str, str]:
     return {}
 
 
+#: the executables the README promises (``ros2 run <pkg> <exe>``)
+EXPECTED_EXECUTABLES = {
+    "fpj_sim": {"machine"},
+    "fpj_control": {"force_mpc", "temperature_mpc", "identify_force"},
+    "fpj_thermal": {"tj_estimator"},
+    "fpj_bringup": {"weld_recorder", "fpj-bag", "fpj-weld", "fpj-campaign", "fpj-sysid"},
+}
+
+
+def test_every_promised_executable_is_declared() -> None:
+    for package, expected in EXPECTED_EXECUTABLES.items():
+        declared = set(declared_executables(PYTHON_PACKAGES[package]))
+        assert expected <= declared, (package, expected - declared)
+
+
 def test_setup_cfg_puts_scripts_where_ros2_run_looks() -> None:
     for package, package_dir in PYTHON_PACKAGES.items():
         cfg = (package_dir / "setup.cfg").read_text()
