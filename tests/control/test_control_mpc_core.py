@@ -140,3 +140,25 @@ def test_scaling_does_not_change_the_solution() -> None:
     )
     np.testing.assert_allclose(plain.planned_input, scaled.planned_input, atol=1e-5)
     assert plain.cost == pytest.approx(scaled.cost, rel=1e-5)
+
+
+def test_reset_makes_a_solve_independent_of_the_solves_before() -> None:
+    """After reset() the same data give the same solution, bit for bit, as a fresh solver."""
+    cfg = _config(eps_abs=1e-4, eps_rel=1e-4)  # loose: the warm start would show otherwise
+    used = LtvMpc(cfg)
+    x = np.zeros(2)
+    for k in range(40):  # a history of other solves (adapted rho, warm start)
+        res = used.step(x, A, B * (1.0 + 0.01 * k), reference=[1.0 + 0.1 * k])
+        x = A @ x + B @ res.first_move
+    x0, b1 = np.array([0.3, -0.2]), B * 1.3
+    used.reset()
+    after_reset = used.step(x0, A, b1, reference=[0.5])
+    fresh = LtvMpc(cfg).step(x0, A, b1, reference=[0.5])
+    without_reset = LtvMpc(cfg)
+    for _ in range(40):
+        without_reset.step(np.zeros(2), A, B, reference=[2.0])
+    np.testing.assert_array_equal(after_reset.planned_input, fresh.planned_input)
+    assert after_reset.iterations == fresh.iterations
+    assert not np.array_equal(
+        without_reset.step(x0, A, b1, reference=[0.5]).planned_input, fresh.planned_input
+    )

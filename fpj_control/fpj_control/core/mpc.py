@@ -436,30 +436,33 @@ class LtvMpc:
         self._q[self._s_off :] = cfg.soft_weight_linear
         self._last_a: FloatArray | None = None
         self._last_b: FloatArray | None = None
+        # the values OSQP is set up with (its scaling derives from them): the same on reset
+        self._setup_values = (a_mat.copy(), self._q.copy(), self._l.copy(), self._u.copy())
         self._setup_solver()
 
     def reset(self) -> None:
-        """Forget the warm start and OSQP's adapted step size.
+        """Forget the warm start and OSQP's adapted step size: set the solver up anew.
 
         Afterwards a solve depends only on its own data, not on what was solved before:
         controllers call it when they (re)activate, so that a weld's result does not depend on
-        the steps solved before it (lock-step runs stay identical for a seed).
+        the steps solved before it (lock-step runs stay identical for a seed). Resetting OSQP's
+        warm start and rho in place is not enough for that: its factorisation keeps rounding
+        differences of the earlier updates.
         """
         self._setup_solver()
 
     def _setup_solver(self) -> None:
-        """(Re)create the OSQP solver on the QP's current values (same sparsity pattern)."""
+        """Create the OSQP solver on the QP's values (once: later steps update values)."""
         cfg = self.config
-        a_mat = self._a_template.copy()
-        a_mat.data = self._ax.copy()
+        a_mat, q, lower, upper = self._setup_values
         self._last_a = self._last_b = None
-        self._solver = osqp.OSQP()
+        self._solver = osqp.OSQP(algebra="builtin")  # the default probes for other algebras
         self._solver.setup(
             self._p_mat,
-            self._q,
+            q,
             a_mat,
-            self._l,
-            self._u,
+            lower,
+            upper,
             eps_abs=cfg.eps_abs,
             eps_rel=cfg.eps_rel,
             max_iter=cfg.max_iter,
