@@ -179,6 +179,9 @@ class ForceControllerConfig:
         temperature_trend: extrapolate the temperature over the horizon with its trend.
         temperature_window_s: line fit of the TMS samples, s.
         temperature_trend_window_s: slope of the filtered temperature over this span, s.
+        schedule_quantum_c: the stage temperatures that schedule K(T) are rounded to this
+            grid (0 = exact); 0.5 K changes K by < 0.1 %, and a held temperature then keeps
+            the model, and OSQP's factorisation, unchanged from step to step, K.
         runout_filter: ``fit`` or ``mean`` (:class:`RunoutFilter`).
         force_window_min_s, force_window_max_s: window of the run-out filter, s.
         force_stale_after_s, temperature_stale_after_s, depth_stale_after_s: data older
@@ -209,6 +212,7 @@ class ForceControllerConfig:
     temperature_trend: bool = True
     temperature_window_s: float = 0.05
     temperature_trend_window_s: float = 0.5
+    schedule_quantum_c: float = 0.5
     runout_filter: str = "fit"
     force_window_min_s: float = 0.05
     force_window_max_s: float = 0.5
@@ -251,7 +255,7 @@ class ForceControllerConfig:
             "disturbance_process_noise_n",
             "initial_disturbance_std_n",
         )
-        for name in (*positive, "depth_move_weight", "soft_weight_linear"):
+        for name in (*positive, "depth_move_weight", "soft_weight_linear", "schedule_quantum_c"):
             value = float(getattr(self, name))
             if not math.isfinite(value) or value < 0 or (name in positive and value == 0):
                 bound = "> 0" if name in positive else ">= 0"
@@ -389,6 +393,7 @@ class ForceController:
         self._model = cfg.discrete_model
         self._n_x = self._model.n_states
         self._mpc = LtvMpc(cfg.mpc_config)
+        self._mpc_model_cache: tuple[bytes, tuple[FloatArray, FloatArray]] | None = None
         n = self._n_x + 1
         self._to_mpc = np.eye(n)
         self._to_mpc[0, :] = 0.0
@@ -532,13 +537,18 @@ class ForceController:
         if not cfg.temperature_scheduling:
             return np.full(n_p, cfg.model.gain_ref_n_per_mm)
         temps = temperature_c + slope_c_s * cfg.step_s * np.arange(n_p)
+        if cfg.schedule_quantum_c > 0:
+            temps = np.round(temps / cfg.schedule_quantum_c) * cfg.schedule_quantum_c
         return force_gain_n_per_mm(cfg.model, temps)
 
     def _mpc_model(self, gains: FloatArray) -> tuple[FloatArray, FloatArray]:
-        """Per-stage ``A``, ``B`` of the MPC.
+        """Per-stage ``A``, ``B`` of the MPC (cached while the scheduled gains repeat).
 
         The model plus the constant disturbance, in the coordinates ``[y, z_1, u[k-1..k-d], d_F]``.
         """
+        key = gains.tobytes()
+        if self._mpc_model_cache is not None and self._mpc_model_cache[0] == key:
+            return self._mpc_model_cache[1]
         a, b = force_matrices(self._model, gains)
         n = self._n_x
         a_aug = np.zeros((gains.size, n + 1, n + 1))
@@ -546,7 +556,9 @@ class ForceController:
         a_aug[:, n, n] = 1.0
         b_aug = np.zeros((gains.size, n + 1, 1))
         b_aug[:, :n] = b
-        return self._to_mpc @ a_aug @ self._from_mpc, self._to_mpc @ b_aug
+        model = (self._to_mpc @ a_aug @ self._from_mpc, self._to_mpc @ b_aug)
+        self._mpc_model_cache = (key, model)
+        return model
 
     def _limit(self, depth_mm: float, reference_mm: float) -> float:
         """Cut ``depth_mm`` to the depth range and to the rate from ``reference_mm``."""

@@ -68,6 +68,10 @@ class TemperatureControllerConfig:
         stale_after_s: data older than this (by sample time) are stale, s.
         temperature_window_s: averaging window of the TMS samples, s.
         max_torque_window_s: longest torque averaging window (slow spindle), s.
+        torque_quantum_nm: the torque that builds A(M) is rounded to this grid (0 = exact);
+            0.1 N·m is 0.4 % of the 25 N·m operating point, far below the model's
+            uncertainty, and keeps A(M) and so OSQP's factorisation unchanged between steps
+            whose filtered torque barely moves, N·m.
         speed_noise_rpm: std of the speed measurement.
         temperature_noise_c: std of the filtered temperature measurement.
         temperature_process_noise_c: std of the temperature model error per step.
@@ -97,6 +101,7 @@ class TemperatureControllerConfig:
     stale_after_s: float = 0.5
     temperature_window_s: float = 0.05
     max_torque_window_s: float = 1.0
+    torque_quantum_nm: float = 0.1
     speed_noise_rpm: float = 1.0
     temperature_noise_c: float = 0.5
     temperature_process_noise_c: float = 0.05
@@ -135,6 +140,9 @@ class TemperatureControllerConfig:
             if not (math.isfinite(value) and value > 0):
                 msg = f"{name} must be > 0, got {value}"
                 raise ControllerConfigError(msg)
+        if not (math.isfinite(self.torque_quantum_nm) and self.torque_quantum_nm >= 0):
+            msg = f"torque_quantum_nm must be >= 0, got {self.torque_quantum_nm}"
+            raise ControllerConfigError(msg)
         if self.prediction_horizon < 1:
             msg = f"prediction_horizon n_p must be >= 1, got {self.prediction_horizon}"
             raise ControllerConfigError(msg)
@@ -251,6 +259,7 @@ class TemperatureController:
         self._torque = SampleBuffer(max(cfg.max_torque_window_s, 4 * cfg.stale_after_s))
         self._kf: KalmanFilter | None = None
         self._last_model: DiscreteTemperatureModel | None = None
+        self._model_cache: tuple[tuple[float, float], DiscreteTemperatureModel] | None = None
         self._last_u = 0.0
         self._last_torque = math.nan
 
@@ -258,6 +267,21 @@ class TemperatureController:
     def mpc(self) -> LtvMpc:
         """The underlying MPC."""
         return self._mpc
+
+    def _discrete_model(
+        self, torque_nm: float, feed_rate_mm_min: float
+    ) -> DiscreteTemperatureModel:
+        """The ZOH model of eq. (18) at the quantised torque (cached while it repeats)."""
+        cfg = self.config
+        quantum = cfg.torque_quantum_nm
+        torque_q = round(torque_nm / quantum) * quantum if quantum > 0 else torque_nm
+        key = (torque_q, feed_rate_mm_min)
+        if self._model_cache is None or self._model_cache[0] != key:
+            model = discretize(
+                cfg.model, torque_nm=torque_q, feed_rate_mm_min=feed_rate_mm_min, step_s=cfg.step_s
+            )
+            self._model_cache = (key, model)
+        return self._model_cache[1]
 
     def reset(self) -> None:
         """Forget the estimate and the last input (keep the sample buffers).
@@ -404,9 +428,7 @@ class TemperatureController:
         self._estimate(y)
         mpc_result: MpcResult | None = None
         if not reasons and self._kf is not None:
-            model = discretize(
-                cfg.model, torque_nm=torque_f, feed_rate_mm_min=feed_rate_mm_min, step_s=cfg.step_s
-            )
+            model = self._discrete_model(torque_f, feed_rate_mm_min)
             x_hat = self._kf.x
             reference = self._reachable_setpoint(
                 setpoint_c, torque_f, feed_rate_mm_min, float(x_hat[self._n_x])
