@@ -17,11 +17,49 @@ inprocess_weld = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(inprocess_weld)
 
 
-def test_full_weld_in_one_process_meets_every_goal(tmp_path: Path) -> None:
-    checks = inprocess_weld.run_and_check(tmp_path)
+@pytest.fixture(scope="module")
+def fig7_weld(tmp_path_factory: pytest.TempPathFactory) -> tuple[dict, Path]:
+    """The Fig. 7 weld through the in-process graph, once for this module."""
+    out = tmp_path_factory.mktemp("fig7")
+    return inprocess_weld.run_and_check(out), out
+
+
+def test_full_weld_in_one_process_meets_every_goal(fig7_weld: tuple[dict, Path]) -> None:
+    checks, _ = fig7_weld
     failed = {name: c.detail for name, c in checks.items() if not c.ok}
     assert not failed, failed
     assert {"temperature", "force", "sigma_force", "clamps", "phases", "recorded"} <= set(checks)
+
+
+def test_recorded_weld_decodes_with_the_independent_mcap_readers(
+    fig7_weld: tuple[dict, Path],
+) -> None:
+    """Every message of the real recorder's MCAP decodes with mcap + mcap_ros2, same content."""
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    from fpj_bringup.bag.reader import WeldBagReader
+
+    _, out = fig7_weld
+    (bag,) = (p for p in out.rglob("metadata.yaml"))
+    (mcap_file,) = bag.parent.glob("*.mcap")
+    counts: dict[str, int] = {}
+    forces = []
+    with mcap_file.open("rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        for _, channel, _, msg in reader.iter_decoded_messages():
+            counts[channel.topic] = counts.get(channel.topic, 0) + 1
+            if channel.topic == "/fpj/machine/force_torque":
+                forces.extend(msg.axial_force_n)
+    with WeldBagReader(bag.parent) as ours:
+        assert counts == {t.topic: t.count for t in ours.topics.values()}
+        ours_forces = [
+            x
+            for m in ours.messages(["/fpj/machine/force_torque"])
+            for x in ours.decode(m).axial_force_n
+        ]
+    assert len(forces) > 10_000
+    assert np.array_equal(np.asarray(forces), np.asarray(ours_forces))
 
 
 def _short_weld_series(tmp_path: Path, executor: str) -> object:
