@@ -32,8 +32,14 @@ TABLE1 = [
 ]
 
 
-def _synthetic_set(k: int, row: tuple[int, int, int, int], noise_c: float) -> IdentificationSet:
-    """A speed-step experiment of Table 1 with a softening torque, simulated by eq. (12)."""
+def _synthetic_set(
+    k: int, row: tuple[int, int, int, int], noise_c: float, *, sensor_lag_s: float = 0.0
+) -> IdentificationSet:
+    """A speed-step experiment of Table 1 with a softening torque, simulated by eq. (12).
+
+    ``sensor_lag_s`` > 0 measures T_F through a first-order thermocouple lag (the simulated
+    machine's 0.05 s), which the first-order model of eq. (7) does not contain.
+    """
     v, n0, n1, n2 = row
     rng = np.random.default_rng(k)
     t = np.cumsum(np.full(4000, 1.0 / 220.0) + rng.uniform(-2e-4, 2e-4, 4000))
@@ -55,6 +61,12 @@ def _synthetic_set(k: int, row: tuple[int, int, int, int], noise_c: float) -> Id
                 - temp
             ) / p.tau_s
             temp += rate * (t[i + 1] - t[i])
+    if sensor_lag_s > 0.0:
+        decay = np.exp(-np.diff(t) / sensor_lag_s)
+        lagged = temperature.copy()
+        for i in range(1, t.size):
+            lagged[i] = decay[i - 1] * lagged[i - 1] + (1.0 - decay[i - 1]) * temperature[i - 1]
+        temperature = lagged
     measured = temperature + rng.normal(0.0, noise_c, t.size)
     return IdentificationSet(f"PS{k + 1}", t, power, measured, float(v))
 
@@ -82,6 +94,20 @@ def test_fit_with_noise_keeps_kappa_above_90_percent() -> None:
     assert min(fit.kappa_fit_percent) >= 90.0
     assert fit.params.c1_c_per_w == pytest.approx(0.250, rel=0.05)
     assert fit.params.tau_s == pytest.approx(10.096, rel=0.05)
+
+
+def test_fit_through_a_thermocouple_lag_stays_within_5_percent() -> None:
+    """The lag the first-order model lacks biases the fit a little, but not beyond 5 %."""
+    sets = [_synthetic_set(k, row, 0.0, sensor_lag_s=0.05) for k, row in enumerate(TABLE1)]
+    fit = fit_temperature_model(sets)
+    truth = TABLE2_PEHD_6082
+    errors = {
+        name: getattr(fit.params, name) / getattr(truth, name) - 1.0
+        for name in ("c1_c_per_w", "c2_c_min_per_mm", "c3_c_min2_per_mm2", "c4", "tau_s")
+    }
+    assert all(abs(e) < 0.05 for e in errors.values()), errors
+    assert errors["tau_s"] > 0.0  # the lag looks like a slower plant
+    assert 98.0 < min(fit.kappa_fit_percent) < 99.99
 
 
 def test_two_feed_rates_are_not_identifiable() -> None:

@@ -6,6 +6,8 @@
   force averaged over a revolution holds what the controller adds; it may add at most 5 % to
   σ_F: σ_F ≤ 1.05·σ_runout with σ_runout² = σ_F² − σ_rev²;
 - no command clamped by the machine, the weld DONE with every phase reached;
+- with the T_J feed-forward on: the T_J (2 K) or melt-depth (5 %) target reached, T̄_F measured
+  against the set-point the feed-forward gave;
 - every message the machine published is in the bag.
 """
 
@@ -59,7 +61,8 @@ def kpi_checks(report: WeldReport) -> dict[str, Check]:
         report.clamps.get(k, 0) for k in ("spindle_commands_clamped", "plunge_commands_clamped")
     )
     missing = [p for p in ALL_PHASES if p not in report.phases_reached]
-    return {
+    checks = _feedforward_checks(report)
+    return checks | {
         "temperature": Check(abs(t_err) <= t_tol, f"T̄_F − T_set = {t_err:+.2f} K (≤ {t_tol:g})"),
         "force": Check(abs(f_err) <= FORCE_GOAL_N, f"F̄_a − F_set = {f_err:+.1f} N (≤ 25)"),
         "sigma_force": Check(
@@ -72,6 +75,20 @@ def kpi_checks(report: WeldReport) -> dict[str, Check]:
             f"reached {' → '.join(report.phases_reached)}",
         ),
     }
+
+
+def _feedforward_checks(report: WeldReport) -> dict[str, Check]:
+    """With a T_J or melt-depth target (feed-forward on): the target reached within 2 K / 5 %."""
+    checks = {}
+    tj_target, melt_target = report.target_joining_temperature_c, report.target_melt_depth_mm
+    if math.isfinite(tj_target):
+        err = report.joining_temperature_c.mean - tj_target
+        checks["tj_target"] = Check(abs(err) <= 2.0, f"T̄_J − target = {err:+.2f} K (≤ 2)")
+    if math.isfinite(melt_target):
+        err = report.melt_layer_thickness_mm.mean - melt_target
+        ok = abs(err) <= 0.05 * melt_target
+        checks["melt_target"] = Check(ok, f"melt − target = {err:+.3f} mm (≤ 5 %)")
+    return checks
 
 
 def recording_check(published: Mapping[str, int], recorded: Mapping[str, int]) -> Check:

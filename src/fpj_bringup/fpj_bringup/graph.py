@@ -46,6 +46,7 @@ PHASE_NAMES = {
     WeldStatus.PHASE_DONE: "DONE",
     WeldStatus.PHASE_ABORTED: "ABORTED",
 }
+PHASE_DONE, PHASE_ABORTED = WeldStatus.PHASE_DONE, WeldStatus.PHASE_ABORTED
 ParamValues = Mapping[str, Any]
 
 
@@ -282,7 +283,8 @@ class InProcessGraph:
             if progress is not None and time.monotonic() >= next_report[0]:
                 next_report[0] = time.monotonic() + 0.5
                 progress(self._progress())
-            if not ended and sim.phase in (WeldStatus.PHASE_DONE, WeldStatus.PHASE_ABORTED):
+            this_weld = sim.weld_id == response.weld_id and not sim.running
+            if not ended and this_weld and sim.phase in (PHASE_DONE, PHASE_ABORTED):
                 ended.append((sim.time_s, time.monotonic()))
             return bool(ended) and len(self.recorder.closed_bags) > bags_before
 

@@ -389,6 +389,8 @@ class WeldReport:
     melt_layer_thickness_mm: SampleStats
     solve_times: dict[str, SolveStats]
     clamps: dict[str, int]
+    target_joining_temperature_c: float = math.nan
+    target_melt_depth_mm: float = math.nan
 
     def row(self) -> dict[str, Any]:
         """Flat dict (one CSV / JSON row)."""
@@ -411,6 +413,21 @@ class WeldReport:
 
 def _in_window(t_s: NDArray[np.float64], window: tuple[float, float]) -> NDArray[np.bool_]:
     return (t_s >= window[0]) & (t_s <= window[1])
+
+
+def _effective_setpoint(
+    series: WeldSeries, window: tuple[float, float], job_key: str, attr: str
+) -> float:
+    """The set-point the controller tracked in the window (mean), else the job's value.
+
+    With the T_J feed-forward on, the T_F set-point comes from the estimator, not the job.
+    """
+    unit = "c" if attr.startswith("temperature") else "n"
+    t_s, values = getattr(series, f"{attr}_t_s"), getattr(series, f"{attr}_{unit}")
+    held = values[_in_window(t_s, window) & np.isfinite(values)]
+    if held.size:
+        return float(held.mean())
+    return _job_number(series.job, job_key, values)
 
 
 def _job_number(job: dict[str, Any], key: str, fallback: NDArray[np.float64]) -> float:
@@ -478,10 +495,10 @@ def weld_report(series: WeldSeries, config: StationaryWindowConfig | None = None
         weld_id=series.weld_id,
         material=str(series.job.get("material", "")),
         feed_rate_mm_min=_job_number(series.job, "feed_rate_mm_min", series.feed_rate_mm_min),
-        temperature_setpoint_c=_job_number(
-            series.job, "temperature_setpoint_c", series.temperature_setpoint_c
+        temperature_setpoint_c=_effective_setpoint(
+            series, window, "temperature_setpoint_c", "temperature_setpoint"
         ),
-        force_setpoint_n=_job_number(series.job, "force_setpoint_n", series.force_setpoint_n),
+        force_setpoint_n=_effective_setpoint(series, window, "force_setpoint_n", "force_setpoint"),
         complete=series.complete,
         final_phase=phases[-1] if phases else "",
         phases_reached=phases,
@@ -502,4 +519,8 @@ def weld_report(series: WeldSeries, config: StationaryWindowConfig | None = None
         melt_layer_thickness_mm=SampleStats.of(series.melt_layer_thickness_mm[th_mask]),
         solve_times={name: solve_stats(c) for name, c in sorted(series.controllers.items())},
         clamps=dict(series.counters),
+        target_joining_temperature_c=_job_number(
+            series.job, "target_joining_temperature_c", np.array([])
+        ),
+        target_melt_depth_mm=_job_number(series.job, "target_melt_depth_mm", np.array([])),
     )
