@@ -119,8 +119,11 @@ def test_yaml_round_trip_and_bad_files(tmp_path) -> None:
         load_force_model(tmp_path / "other.yaml")
     text = path.read_text().replace("  zero_tau_s:", "  zero_tau:")
     (tmp_path / "missing.yaml").write_text(text)
-    with pytest.raises(ModelFileError, match="missing"):
+    with pytest.raises(ModelFileError, match="missing: zero_tau_s; unknown parameters: zero_tau"):
         load_force_model(tmp_path / "missing.yaml")
+    (tmp_path / "partial.yaml").write_text(path.read_text().replace("  dead_time_s:", "  #"))
+    with pytest.raises(ModelFileError, match=r"parameters missing: dead_time_s$"):
+        load_force_model(tmp_path / "partial.yaml")  # every force parameter is required
     with pytest.raises(ModelFileError, match="cannot read"):
         load_force_model(tmp_path / "nope.yaml")
 

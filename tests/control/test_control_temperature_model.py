@@ -69,6 +69,27 @@ def test_bad_files_and_parameters_are_rejected(tmp_path) -> None:
     assert issubclass(ModelParameterError, ValueError)
 
 
+def test_model_file_layout_is_checked(tmp_path) -> None:
+    text = default_model_path().read_text()
+    path = tmp_path / "model.yaml"
+    optional = ("  ambient_temperature_c:", "  dead_time_s:")
+    path.write_text("\n".join(ln for ln in text.splitlines() if not ln.startswith(optional)))
+    params = load_temperature_model(path)  # ambient and dead time may be left out
+    assert (params.ambient_temperature_c, params.dead_time_s) == (22.0, 0.128)
+    assert params.tau_s == TABLE2_PEHD_6082.tau_s
+    for old, new, match in (
+        ("version: 1", "version: 2", "unsupported version 2"),
+        ("  c4: 10.813", "  c5: 1.0", "parameters missing: c4; unknown parameters: c5"),
+        ("  tau_s: 10.096", "  tau_s: 10.096\n  c5: 1.0", "unknown parameters: c5"),
+        ("fit: {}", "fit: 3", "'fit' must be a mapping"),
+        ("fit: {}", "fit: [", "is not valid YAML"),
+    ):
+        assert old in text
+        path.write_text(text.replace(old, new))
+        with pytest.raises(ModelFileError, match=match):
+            load_temperature_model(path)
+
+
 def test_delay_split() -> None:
     assert delay_steps(0.128, 0.1) == (2, pytest.approx(0.028))
     assert delay_steps(0.1, 0.1) == (1, pytest.approx(0.1))

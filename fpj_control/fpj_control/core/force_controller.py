@@ -32,6 +32,14 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from fpj_control.core.checks import (
+    require_horizons,
+    require_non_negative,
+    require_ordered,
+    require_positive,
+    require_type,
+)
+from fpj_control.core.controller_common import ControllerStepResult, LastValueCache, data_problems
 from fpj_control.core.filters import SampleBlock, SampleBuffer
 from fpj_control.core.force_model import (
     DiscreteForceModel,
@@ -235,9 +243,8 @@ class ForceControllerConfig:
 
     def __post_init__(self) -> None:
         """Validate; build the discrete model and the MPC configuration."""
-        if not isinstance(self.model, ForceModelParams):
-            msg = f"model must be ForceModelParams, got {type(self.model).__name__}"
-            raise ControllerConfigError(msg)
+        error = ControllerConfigError
+        require_type(self, "model", ForceModelParams, error=error)
         positive = (
             "step_s",
             "depth_rate_max_mm_s",
@@ -255,33 +262,17 @@ class ForceControllerConfig:
             "disturbance_process_noise_n",
             "initial_disturbance_std_n",
         )
-        for name in (*positive, "depth_move_weight", "soft_weight_linear", "schedule_quantum_c"):
-            value = float(getattr(self, name))
-            if not math.isfinite(value) or value < 0 or (name in positive and value == 0):
-                bound = "> 0" if name in positive else ">= 0"
-                msg = f"{name} must be {bound}, got {value}"
-                raise ControllerConfigError(msg)
-        if not self.depth_min_mm < self.depth_max_mm:
-            msg = (
-                f"depth bounds crossed: depth_min_mm={self.depth_min_mm} >= "
-                f"depth_max_mm={self.depth_max_mm}"
-            )
-            raise ControllerConfigError(msg)
+        require_positive(self, positive, error=error)
+        non_negative = ("depth_move_weight", "soft_weight_linear", "schedule_quantum_c")
+        require_non_negative(self, non_negative, error=error)
+        require_ordered(self, "depth_min_mm", "depth_max_mm", what="depth", error=error)
         if self.force_window_min_s > self.force_window_max_s:
             msg = "force_window_min_s must be <= force_window_max_s"
             raise ControllerConfigError(msg)
         if self.runout_filter not in RUNOUT_FILTERS:
             msg = f"runout_filter {self.runout_filter!r} unknown (use fit or mean)"
             raise ControllerConfigError(msg)
-        if self.prediction_horizon < 1:
-            msg = f"prediction_horizon n_p must be >= 1, got {self.prediction_horizon}"
-            raise ControllerConfigError(msg)
-        if not 1 <= self.control_horizon <= self.prediction_horizon:
-            msg = (
-                f"control_horizon n_c must be in [1, n_p={self.prediction_horizon}], "
-                f"got {self.control_horizon}"
-            )
-            raise ControllerConfigError(msg)
+        require_horizons(self.prediction_horizon, self.control_horizon, error=error)
         discrete = discretize_force_model(self.model, step_s=self.step_s)
         a_pat, b_pat = force_state_patterns(discrete.delay_steps)
         n_x = discrete.n_states + 1
@@ -340,47 +331,40 @@ class ForceControllerConfig:
         return self._discrete
 
 
-@dataclass(frozen=True, eq=False)
-class ForceStepResult:
+@dataclass(frozen=True, eq=False, kw_only=True)
+class ForceStepResult(ControllerStepResult):
     """One step of the force controller.
 
+    The safe move (``fallback``) holds the depth; ``limited``: the first move was cut to the
+    depth range or rate (the common fields: :class:`ControllerStepResult`).
+
     Attributes:
-        t_s: step time, s.
         depth_mm: depth command to send, mm (NaN: nothing safe to send yet, send nothing).
-        fallback: the safe move (hold) was chosen.
-        reason: why, empty when nominal.
-        limited: the first move was cut to the depth range or rate.
         setpoint_n: F_set, N.
         measured_force_n: run-out-free force, N (NaN if none).
         estimated_force_n: estimated force incl. the disturbance, N.
         disturbance_n: estimated output disturbance ``d_F``, N.
         gain_n_per_mm: the model gain used for the first stage, N/mm.
         temperature_c: filtered tool temperature, degC (NaN if none).
-        mpc: the MPC result (``None`` when it was not run).
     """
 
-    t_s: float
     depth_mm: float
-    fallback: bool
-    reason: str
-    limited: bool
     setpoint_n: float
     measured_force_n: float
     estimated_force_n: float
     disturbance_n: float
     gain_n_per_mm: float
     temperature_c: float
-    mpc: MpcResult | None
 
     @property
     def predicted_force_n(self) -> FloatArray:
         """Predicted force over the horizon (empty without an MPC result)."""
-        return np.zeros(0) if self.mpc is None else self.mpc.predicted_output[:, 0]
+        return self.horizon("predicted_output", 0)
 
     @property
     def planned_depth_mm(self) -> FloatArray:
         """Planned depth over the horizon (empty without an MPC result)."""
-        return np.zeros(0) if self.mpc is None else self.mpc.planned_input[:, 0]
+        return self.horizon("planned_input", 0)
 
 
 class ForceController:
@@ -393,7 +377,8 @@ class ForceController:
         self._model = cfg.discrete_model
         self._n_x = self._model.n_states
         self._mpc = LtvMpc(cfg.mpc_config)
-        self._mpc_model_cache: tuple[bytes, tuple[FloatArray, FloatArray]] | None = None
+        self._mpc_model_cache: LastValueCache[bytes, tuple[FloatArray, FloatArray]]
+        self._mpc_model_cache = LastValueCache()
         n = self._n_x + 1
         self._to_mpc = np.eye(n)
         self._to_mpc[0, :] = 0.0
@@ -490,16 +475,9 @@ class ForceController:
             stamps.append(
                 ("temperature", self._temperature.latest_time_s, cfg.temperature_stale_after_s)
             )
-        reasons = [f"{name} not finite" for name, value in values if not math.isfinite(value)]
-        if math.isfinite(setpoint_n) and setpoint_n <= 0.0:
-            reasons.append(f"set-point {setpoint_n:g} N not positive")
-        for name, stamp, limit in stamps:
-            age = t_s - stamp
-            if math.isfinite(stamp) and age > limit + 1e-9:
-                reasons.append(f"{name} stale ({age:.3f} s > {limit:.3f} s)")
-            elif not math.isfinite(stamp) and f"{name} not finite" not in reasons:
-                reasons.append(f"{name} missing")
-        return reasons
+        bad_setpoint = math.isfinite(setpoint_n) and setpoint_n <= 0.0
+        extra = [f"set-point {setpoint_n:g} N not positive"] if bad_setpoint else []
+        return data_problems(t_s, values, stamps, extra=extra, tolerance_s=1e-9)
 
     def _kf_start(self, force_n: float, depth_mm: float, gain: float) -> None:
         cfg = self.config
@@ -546,9 +524,9 @@ class ForceController:
 
         The model plus the constant disturbance, in the coordinates ``[y, z_1, u[k-1..k-d], d_F]``.
         """
-        key = gains.tobytes()
-        if self._mpc_model_cache is not None and self._mpc_model_cache[0] == key:
-            return self._mpc_model_cache[1]
+        return self._mpc_model_cache.get(gains.tobytes(), lambda: self._build_mpc_model(gains))
+
+    def _build_mpc_model(self, gains: FloatArray) -> tuple[FloatArray, FloatArray]:
         a, b = force_matrices(self._model, gains)
         n = self._n_x
         a_aug = np.zeros((gains.size, n + 1, n + 1))
@@ -556,9 +534,7 @@ class ForceController:
         a_aug[:, n, n] = 1.0
         b_aug = np.zeros((gains.size, n + 1, 1))
         b_aug[:, :n] = b
-        model = (self._to_mpc @ a_aug @ self._from_mpc, self._to_mpc @ b_aug)
-        self._mpc_model_cache = (key, model)
-        return model
+        return self._to_mpc @ a_aug @ self._from_mpc, self._to_mpc @ b_aug
 
     def _limit(self, depth_mm: float, reference_mm: float) -> float:
         """Cut ``depth_mm`` to the depth range and to the rate from ``reference_mm``."""

@@ -21,19 +21,23 @@ tests on the simulated machine.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
 
 import numpy as np
-import yaml
 from numpy.typing import ArrayLike, NDArray
 from scipy.signal import lfilter
 
+from fpj_control.core.checks import require_finite_numbers, require_non_negative
+from fpj_control.core.model_file import (
+    ModelFileFormat,
+    config_path,
+    read_model_file,
+    write_model_file,
+)
 from fpj_control.core.temperature_model import delay_steps
-from fpj_control.errors import ModelFileError, ModelParameterError
+from fpj_control.errors import ModelParameterError
 
 FloatArray = NDArray[np.float64]
 
@@ -51,6 +55,18 @@ _PARAM_KEYS = (
     "pole1_tau_s",
     "pole2_tau_s",
     "zero_tau_s",
+)
+#: the file layout (all parameters required)
+FORCE_MODEL_FILE = ModelFileFormat(
+    name=FORCE_MODEL_FILE_FORMAT,
+    kind="force model",
+    version=FORCE_MODEL_FILE_VERSION,
+    keys=_PARAM_KEYS,
+    header=(
+        "# Plunge depth -> axial force model of fpj_control (two poles, one zero, dead time,\n"
+        "# gain K(T) = max(K_ref + dK/dT (T - T_ref), K_min)). N/mm, N/(mm K), degC, s.\n"
+        "# Written by fpj_control.identify_force (step tests on the simulated machine).\n"
+    ),
 )
 
 
@@ -86,15 +102,7 @@ class ForceModelParams:
 
     def __post_init__(self) -> None:
         """Check types, finiteness and signs."""
-        for name in _PARAM_KEYS:
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int | float):
-                msg = f"{name} must be a number, got {value!r}"
-                raise ModelParameterError(msg)
-            if not math.isfinite(value):
-                msg = f"{name} must be finite, got {value}"
-                raise ModelParameterError(msg)
-            object.__setattr__(self, name, float(value))
+        require_finite_numbers(self, _PARAM_KEYS, error=ModelParameterError)
         if not 0.0 < self.gain_min_n_per_mm <= self.gain_ref_n_per_mm:
             msg = (
                 f"need 0 < gain_min_n_per_mm <= gain_ref_n_per_mm, got "
@@ -106,12 +114,7 @@ class ForceModelParams:
                 f"gain_slope_n_per_mm_k must be <= 0 (softening), got {self.gain_slope_n_per_mm_k}"
             )
             raise ModelParameterError(msg)
-        if self.dead_time_s < 0.0 or self.zero_tau_s < 0.0:
-            msg = (
-                f"dead_time_s and zero_tau_s must be >= 0, got {self.dead_time_s}, "
-                f"{self.zero_tau_s}"
-            )
-            raise ModelParameterError(msg)
+        require_non_negative(self, ("dead_time_s", "zero_tau_s"), error=ModelParameterError)
         if not 0.0 < self.pole2_tau_s < self.pole1_tau_s:
             msg = (
                 f"need 0 < pole2_tau_s < pole1_tau_s, got {self.pole2_tau_s} and "
@@ -281,7 +284,7 @@ def simulate_force_n(
 
 def default_force_model_path(material: str = "pehd_6082") -> Path:
     """The force model file of ``material`` in the package's ``config`` folder (source tree)."""
-    return Path(__file__).resolve().parents[2] / "config" / f"force_model_{material}.yaml"
+    return config_path(f"force_model_{material}.yaml")
 
 
 def load_force_model(path: str | Path) -> ForceModelParams:
@@ -291,55 +294,9 @@ def load_force_model(path: str | Path) -> ForceModelParams:
         ModelFileError: the file is missing, not YAML, of another format or incomplete.
         ModelParameterError: the values are invalid (e.g. ``pole2_tau_s >= pole1_tau_s``).
     """
-    path = Path(path)
-    try:
-        doc = yaml.safe_load(path.read_text(encoding="utf-8"))
-    except OSError as exc:
-        msg = f"cannot read force model {path}: {exc}"
-        raise ModelFileError(msg) from None
-    except yaml.YAMLError as exc:
-        msg = f"force model {path} is not valid YAML: {exc}"
-        raise ModelFileError(msg) from None
-    if not isinstance(doc, dict) or doc.get("format") != FORCE_MODEL_FILE_FORMAT:
-        msg = f"{path} is not a {FORCE_MODEL_FILE_FORMAT} file (format key missing or different)"
-        raise ModelFileError(msg)
-    version = doc.get("version")
-    if not isinstance(version, int) or not 1 <= version <= FORCE_MODEL_FILE_VERSION:
-        msg = (
-            f"{path}: unsupported version {version!r} (reader knows <= {FORCE_MODEL_FILE_VERSION})"
-        )
-        raise ModelFileError(msg)
-    params = doc.get("parameters")
-    if not isinstance(params, dict):
-        msg = f"{path}: 'parameters' mapping missing"
-        raise ModelFileError(msg)
-    missing = [key for key in _PARAM_KEYS if key not in params]
-    unknown = sorted(set(params) - set(_PARAM_KEYS))
-    if missing or unknown:
-        msg = f"{path}: parameters missing: {missing}, unknown: {unknown}"
-        raise ModelFileError(msg)
-    fit = doc.get("fit") or {}
-    if not isinstance(fit, dict):
-        msg = f"{path}: 'fit' must be a mapping"
-        raise ModelFileError(msg)
-    return ForceModelParams(
-        **params, material=str(doc.get("material", "")), source=str(doc.get("source", "")), fit=fit
-    )
+    return ForceModelParams(**read_model_file(path, FORCE_MODEL_FILE))
 
 
 def save_force_model(path: str | Path, params: ForceModelParams) -> None:
     """Write ``params`` in the format :func:`load_force_model` reads."""
-    doc: dict[str, Any] = {
-        "format": FORCE_MODEL_FILE_FORMAT,
-        "version": FORCE_MODEL_FILE_VERSION,
-        "material": params.material,
-        "source": params.source,
-        "parameters": {key: float(getattr(params, key)) for key in _PARAM_KEYS},
-        "fit": dict(params.fit),
-    }
-    header = (
-        "# Plunge depth -> axial force model of fpj_control (two poles, one zero, dead time,\n"
-        "# gain K(T) = max(K_ref + dK/dT (T - T_ref), K_min)). N/mm, N/(mm K), degC, s.\n"
-        "# Written by fpj_control.identify_force (step tests on the simulated machine).\n"
-    )
-    Path(path).write_text(header + yaml.safe_dump(doc, sort_keys=False), encoding="utf-8")
+    write_model_file(path, FORCE_MODEL_FILE, params)

@@ -26,6 +26,14 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from fpj_control.core.checks import (
+    require_horizons,
+    require_non_negative,
+    require_ordered,
+    require_positive,
+    require_type,
+)
+from fpj_control.core.controller_common import ControllerStepResult, LastValueCache, data_problems
 from fpj_control.core.filters import SampleBlock, SampleBuffer, revolution_window_s
 from fpj_control.core.kalman import KalmanFilter
 from fpj_control.core.mpc import LtvMpc, MpcConfig, MpcResult
@@ -117,9 +125,8 @@ class TemperatureControllerConfig:
 
     def __post_init__(self) -> None:
         """Validate; build the MPC configuration (which checks horizons and bounds too)."""
-        if not isinstance(self.model, TemperatureModelParams):
-            msg = f"model must be TemperatureModelParams, got {type(self.model).__name__}"
-            raise ControllerConfigError(msg)
+        error = ControllerConfigError
+        require_type(self, "model", TemperatureModelParams, error=error)
         positive = (
             "step_s",
             "acceleration_limit_rpm_s",
@@ -135,29 +142,10 @@ class TemperatureControllerConfig:
             "disturbance_process_noise_c",
             "initial_disturbance_std_c",
         )
-        for name in positive:
-            value = float(getattr(self, name))
-            if not (math.isfinite(value) and value > 0):
-                msg = f"{name} must be > 0, got {value}"
-                raise ControllerConfigError(msg)
-        if not (math.isfinite(self.torque_quantum_nm) and self.torque_quantum_nm >= 0):
-            msg = f"torque_quantum_nm must be >= 0, got {self.torque_quantum_nm}"
-            raise ControllerConfigError(msg)
-        if self.prediction_horizon < 1:
-            msg = f"prediction_horizon n_p must be >= 1, got {self.prediction_horizon}"
-            raise ControllerConfigError(msg)
-        if not 1 <= self.control_horizon <= self.prediction_horizon:
-            msg = (
-                f"control_horizon n_c must be in [1, n_p={self.prediction_horizon}], "
-                f"got {self.control_horizon}"
-            )
-            raise ControllerConfigError(msg)
-        if not self.speed_min_rpm < self.speed_max_rpm:
-            msg = (
-                f"speed bounds crossed: speed_min_rpm={self.speed_min_rpm} >= "
-                f"speed_max_rpm={self.speed_max_rpm}"
-            )
-            raise ControllerConfigError(msg)
+        require_positive(self, positive, error=error)
+        require_non_negative(self, ("torque_quantum_nm",), error=error)
+        require_horizons(self.prediction_horizon, self.control_horizon, error=error)
+        require_ordered(self, "speed_min_rpm", "speed_max_rpm", what="speed", error=error)
         n_delay, _ = delay_steps(self.model.dead_time_s, self.step_s)
         a_pat, b_pat = state_patterns(n_delay)
         n_x = 2 + n_delay
@@ -202,47 +190,40 @@ class TemperatureControllerConfig:
         return self._mpc
 
 
-@dataclass(frozen=True, eq=False)
-class TemperatureStepResult:
+@dataclass(frozen=True, eq=False, kw_only=True)
+class TemperatureStepResult(ControllerStepResult):
     """One step of the temperature controller.
 
+    The safe move (``fallback``) is ``u = 0``; ``limited``: the first move was cut to keep the
+    speed within its bounds (the common fields: :class:`ControllerStepResult`).
+
     Attributes:
-        t_s: step time, s.
         acceleration_rpm_s: ``u`` to send, 1/min/s (0 on a fallback).
-        fallback: the safe move was sent (bad data or solver status).
-        reason: why, empty when nominal.
-        limited: the first move was cut to keep the speed within its bounds.
         setpoint_c: the temperature set-point, degC.
         measured_temperature_c: filtered T_F measurement, degC (NaN if none).
         estimated_temperature_c: estimated T_F, degC.
         torque_nm: filtered torque used in A(M), N*m.
         speed_rpm: measured speed, 1/min.
         disturbance_c: estimated disturbance ``d``, degC.
-        mpc: the MPC result (``None`` when the MPC was not run).
     """
 
-    t_s: float
     acceleration_rpm_s: float
-    fallback: bool
-    reason: str
-    limited: bool
     setpoint_c: float
     measured_temperature_c: float
     estimated_temperature_c: float
     torque_nm: float
     speed_rpm: float
     disturbance_c: float
-    mpc: MpcResult | None
 
     @property
     def predicted_temperature_c(self) -> FloatArray:
         """Predicted T_F over the horizon (empty without an MPC result)."""
-        return np.zeros(0) if self.mpc is None else self.mpc.predicted_output[:, 1]
+        return self.horizon("predicted_output", 1)
 
     @property
     def planned_acceleration_rpm_s(self) -> FloatArray:
         """Planned u over the horizon (empty without an MPC result)."""
-        return np.zeros(0) if self.mpc is None else self.mpc.planned_input[:, 0]
+        return self.horizon("planned_input", 0)
 
 
 class TemperatureController:
@@ -259,7 +240,8 @@ class TemperatureController:
         self._torque = SampleBuffer(max(cfg.max_torque_window_s, 4 * cfg.stale_after_s))
         self._kf: KalmanFilter | None = None
         self._last_model: DiscreteTemperatureModel | None = None
-        self._model_cache: tuple[tuple[float, float], DiscreteTemperatureModel] | None = None
+        self._model_cache: LastValueCache[tuple[float, float], DiscreteTemperatureModel]
+        self._model_cache = LastValueCache()
         self._last_u = 0.0
         self._last_torque = math.nan
 
@@ -275,13 +257,12 @@ class TemperatureController:
         cfg = self.config
         quantum = cfg.torque_quantum_nm
         torque_q = round(torque_nm / quantum) * quantum if quantum > 0 else torque_nm
-        key = (torque_q, feed_rate_mm_min)
-        if self._model_cache is None or self._model_cache[0] != key:
-            model = discretize(
+        return self._model_cache.get(
+            (torque_q, feed_rate_mm_min),
+            lambda: discretize(
                 cfg.model, torque_nm=torque_q, feed_rate_mm_min=feed_rate_mm_min, step_s=cfg.step_s
-            )
-            self._model_cache = (key, model)
-        return self._model_cache[1]
+            ),
+        )
 
     def reset(self) -> None:
         """Forget the estimate and the last input (keep the sample buffers).
@@ -320,28 +301,22 @@ class TemperatureController:
         setpoint_c: float,
     ) -> list[str]:
         """Reasons why the data cannot be used (empty when all is good)."""
-        cfg = self.config
-        reasons = []
-        for name, value in (
-            ("temperature", temperature_c),
-            ("torque", torque_nm),
-            ("speed", speed_rpm),
-            ("feed rate", feed_rate_mm_min),
-            ("set-point", setpoint_c),
-        ):
-            if not math.isfinite(value):
-                reasons.append(f"{name} not finite")
-        for name, stamp in (
-            ("temperature", self._temperature.latest_time_s),
-            ("torque", self._torque.latest_time_s),
-            ("speed", speed_time_s),
-        ):
-            age = t_s - stamp
-            if math.isfinite(stamp) and age > cfg.stale_after_s:
-                reasons.append(f"{name} stale ({age:.3f} s > {cfg.stale_after_s:.3f} s)")
-            elif not math.isfinite(stamp) and f"{name} not finite" not in reasons:
-                reasons.append(f"{name} missing")
-        return reasons
+        stale_s = self.config.stale_after_s
+        return data_problems(
+            t_s,
+            (
+                ("temperature", temperature_c),
+                ("torque", torque_nm),
+                ("speed", speed_rpm),
+                ("feed rate", feed_rate_mm_min),
+                ("set-point", setpoint_c),
+            ),
+            (
+                ("temperature", self._temperature.latest_time_s, stale_s),
+                ("torque", self._torque.latest_time_s, stale_s),
+                ("speed", speed_time_s, stale_s),
+            ),
+        )
 
     def _kf_matrices(
         self, model: DiscreteTemperatureModel, u: float

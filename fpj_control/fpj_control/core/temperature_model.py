@@ -23,13 +23,18 @@ import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
 
 import numpy as np
-import yaml
 from numpy.typing import NDArray
 
-from fpj_control.errors import ModelFileError, ModelParameterError
+from fpj_control.core.checks import require_finite_numbers, require_non_negative, require_positive
+from fpj_control.core.model_file import (
+    ModelFileFormat,
+    config_path,
+    read_model_file,
+    write_model_file,
+)
+from fpj_control.errors import ModelParameterError
 
 FloatArray = NDArray[np.float64]
 
@@ -38,6 +43,28 @@ MODEL_FILE_FORMAT = "fpj_temperature_model"
 #: the ``version`` written (and the highest read)
 MODEL_FILE_VERSION = 1
 RPM_TO_RAD_S = 2.0 * math.pi / 60.0
+
+_PARAM_KEYS = (
+    "c1_c_per_w",
+    "c2_c_min_per_mm",
+    "c3_c_min2_per_mm2",
+    "c4",
+    "tau_s",
+    "ambient_temperature_c",
+    "dead_time_s",
+)
+#: the file layout (ambient temperature and dead time may be left out: defaults)
+TEMPERATURE_MODEL_FILE = ModelFileFormat(
+    name=MODEL_FILE_FORMAT,
+    kind="temperature model",
+    version=MODEL_FILE_VERSION,
+    keys=_PARAM_KEYS,
+    required=5,
+    header=(
+        "# Tool-temperature model of fpj_control, Meyer et al. 2021 eq. (7)/(16)-(18).\n"
+        "# c1 degC/W, c2 degC*min/mm, c3 degC*min^2/mm^2, c4 -, tau s, T_inf degC, dead time s\n"
+    ),
+)
 
 
 @dataclass(frozen=True)
@@ -70,30 +97,9 @@ class TemperatureModelParams:
 
     def __post_init__(self) -> None:
         """Check signs and finiteness (c1, c4, tau > 0 as in the paper's identification)."""
-        for name in (
-            "c1_c_per_w",
-            "c2_c_min_per_mm",
-            "c3_c_min2_per_mm2",
-            "c4",
-            "tau_s",
-            "ambient_temperature_c",
-            "dead_time_s",
-        ):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int | float):
-                msg = f"{name} must be a number, got {value!r}"
-                raise ModelParameterError(msg)
-            if not math.isfinite(value):
-                msg = f"{name} must be finite, got {value}"
-                raise ModelParameterError(msg)
-            object.__setattr__(self, name, float(value))
-        for name in ("c1_c_per_w", "c4", "tau_s"):
-            if getattr(self, name) <= 0.0:
-                msg = f"{name} must be > 0, got {getattr(self, name)}"
-                raise ModelParameterError(msg)
-        if self.dead_time_s < 0.0:
-            msg = f"dead_time_s must be >= 0, got {self.dead_time_s}"
-            raise ModelParameterError(msg)
+        require_finite_numbers(self, _PARAM_KEYS, error=ModelParameterError)
+        require_positive(self, ("c1_c_per_w", "c4", "tau_s"), error=ModelParameterError)
+        require_non_negative(self, ("dead_time_s",), error=ModelParameterError)
         object.__setattr__(self, "fit", {str(k): float(v) for k, v in dict(self.fit).items()})
 
 
@@ -110,20 +116,10 @@ TABLE2_PEHD_6082 = TemperatureModelParams(
     source="Meyer et al. 2021, Table 2; dead time section 5",
 )
 
-_PARAM_KEYS = (
-    "c1_c_per_w",
-    "c2_c_min_per_mm",
-    "c3_c_min2_per_mm2",
-    "c4",
-    "tau_s",
-    "ambient_temperature_c",
-    "dead_time_s",
-)
-
 
 def default_model_path(material: str = "pehd_6082") -> Path:
     """The model file of ``material`` in the package's ``config`` folder (source tree)."""
-    return Path(__file__).resolve().parents[2] / "config" / f"temperature_model_{material}.yaml"
+    return config_path(f"temperature_model_{material}.yaml")
 
 
 def load_temperature_model(path: str | Path) -> TemperatureModelParams:
@@ -133,61 +129,12 @@ def load_temperature_model(path: str | Path) -> TemperatureModelParams:
         ModelFileError: the file is missing, not YAML, of another format or incomplete.
         ModelParameterError: the values are invalid (e.g. ``tau_s <= 0``).
     """
-    path = Path(path)
-    try:
-        doc = yaml.safe_load(path.read_text(encoding="utf-8"))
-    except OSError as exc:
-        msg = f"cannot read temperature model {path}: {exc}"
-        raise ModelFileError(msg) from None
-    except yaml.YAMLError as exc:
-        msg = f"temperature model {path} is not valid YAML: {exc}"
-        raise ModelFileError(msg) from None
-    if not isinstance(doc, dict) or doc.get("format") != MODEL_FILE_FORMAT:
-        msg = f"{path} is not a {MODEL_FILE_FORMAT} file (format key missing or different)"
-        raise ModelFileError(msg)
-    version = doc.get("version")
-    if not isinstance(version, int) or not 1 <= version <= MODEL_FILE_VERSION:
-        msg = f"{path}: unsupported version {version!r} (reader knows <= {MODEL_FILE_VERSION})"
-        raise ModelFileError(msg)
-    params = doc.get("parameters")
-    if not isinstance(params, dict):
-        msg = f"{path}: 'parameters' mapping missing"
-        raise ModelFileError(msg)
-    missing = [key for key in _PARAM_KEYS[:5] if key not in params]
-    if missing:
-        msg = f"{path}: parameters missing: {', '.join(missing)}"
-        raise ModelFileError(msg)
-    unknown = sorted(set(params) - set(_PARAM_KEYS))
-    if unknown:
-        msg = f"{path}: unknown parameters: {', '.join(unknown)}"
-        raise ModelFileError(msg)
-    fit = doc.get("fit") or {}
-    if not isinstance(fit, dict):
-        msg = f"{path}: 'fit' must be a mapping"
-        raise ModelFileError(msg)
-    return TemperatureModelParams(
-        **params,
-        material=str(doc.get("material", "")),
-        source=str(doc.get("source", "")),
-        fit=fit,
-    )
+    return TemperatureModelParams(**read_model_file(path, TEMPERATURE_MODEL_FILE))
 
 
 def save_temperature_model(path: str | Path, params: TemperatureModelParams) -> None:
     """Write ``params`` in the format :func:`load_temperature_model` reads."""
-    doc: dict[str, Any] = {
-        "format": MODEL_FILE_FORMAT,
-        "version": MODEL_FILE_VERSION,
-        "material": params.material,
-        "source": params.source,
-        "parameters": {key: float(getattr(params, key)) for key in _PARAM_KEYS},
-        "fit": dict(params.fit),
-    }
-    header = (
-        "# Tool-temperature model of fpj_control, Meyer et al. 2021 eq. (7)/(16)-(18).\n"
-        "# c1 degC/W, c2 degC*min/mm, c3 degC*min^2/mm^2, c4 -, tau s, T_inf degC, dead time s\n"
-    )
-    Path(path).write_text(header + yaml.safe_dump(doc, sort_keys=False), encoding="utf-8")
+    write_model_file(path, TEMPERATURE_MODEL_FILE, params)
 
 
 def power_w(torque_nm: float, speed_rpm: float) -> float:

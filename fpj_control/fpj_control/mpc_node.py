@@ -1,0 +1,252 @@
+"""The node plumbing both MPC nodes share (``temperature_mpc``, ``force_mpc``; docs/design.md).
+
+:class:`MpcNode` declares the parameters (refusing to start on invalid ones, rebuilding the
+controller on an accepted live change and re-creating the timer when the step changed),
+buffers the sensor sample blocks that arrive between two steps, keeps the latest axis state
+and weld status and runs one controller step per tick of its sim-time timer:
+
+* the controller is active exactly while its ``WeldStatus`` flag is true and starts bumplessly
+  (it is reset on the first active step); while inactive it only observes the samples;
+* the set-point is the topic's (latest finite value of this weld), else the job's, else the
+  parameter;
+* every step publishes ``MpcDiagnostics`` after the command (if any) and then acks the step
+  for the lock-step protocol, active or not.
+
+A subclass sets :attr:`MpcNode.spec` (names, topics, messages, the sensor fields) and
+implements :meth:`MpcNode.control` (step the controller, publish the command, return the
+result and its diagnostics fields); stale / NaN data are the core controller's business (it
+falls back to its safe move and says why).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Callable, Sequence
+from functools import partial
+from pathlib import Path
+from typing import Any, ClassVar, Generic, TypeVar
+
+from ament_index_python.packages import get_package_share_directory
+from rclpy.node import Node
+
+from fpj_common import qos, topics
+from fpj_common.lockstep import LockstepParticipant
+from fpj_common.params import ParamSpec, declare_parameters
+from fpj_common.stamps import from_seconds, to_seconds
+from fpj_control.conversions import diagnostics_msg, sample_block
+from fpj_control.core.controller_common import ControllerStepResult
+from fpj_control.core.filters import SampleBlock
+from fpj_interfaces.msg import AxisState, MpcDiagnostics, Setpoint, WeldStatus
+
+C = TypeVar("C")
+NAN = math.nan
+
+
+@dataclasses.dataclass(frozen=True)
+class NodeSettings(Generic[C]):
+    """Validated parameters: the controller's config and the parameter's set-point."""
+
+    controller: C
+    setpoint: float
+
+
+@dataclasses.dataclass(frozen=True)
+class SampleInput:
+    """A sensor topic whose array field ``field`` is buffered as blocks under ``key``."""
+
+    msg_type: type
+    topic: str
+    field: str
+    key: str
+
+
+@dataclasses.dataclass(frozen=True)
+class MpcNodeSpec:
+    """What distinguishes one MPC node.
+
+    Attributes:
+        node_name: the ROS node name (also the lock-step participant and command source).
+        controller: ``MpcDiagnostics.controller`` (``"force"`` / ``"temperature"``).
+        status_flag: the ``WeldStatus`` flag that activates the controller.
+        setpoint: the name of the set-point, both of its parameter and of its ``WeldJob``
+            field (e.g. ``force_setpoint_n``).
+        params: the parameters.
+        load_model: parameter values -> the controller's model (raises ``ValueError``).
+        config_type: the controller's config: ``config_type(model=..., **values)`` with the
+            parameter values that are its fields (raises ``ValueError``).
+        controller_type: config -> controller (``reset``, ``observe``, ``make_step``).
+        command_type, command_topic: the command message and its topic.
+        diagnostics_topic, setpoint_topic: the diagnostics and set-point topics.
+        samples: the sensor inputs, in the order they are subscribed.
+    """
+
+    node_name: str
+    controller: str
+    status_flag: str
+    setpoint: str
+    params: Sequence[ParamSpec]
+    load_model: Callable[[dict[str, Any]], object]
+    config_type: type
+    controller_type: Callable[[Any], Any]
+    command_type: type
+    command_topic: str
+    diagnostics_topic: str
+    setpoint_topic: str
+    samples: Sequence[SampleInput]
+
+
+def node_settings(spec: MpcNodeSpec, values: dict[str, Any]) -> NodeSettings[Any]:
+    """Parameter values -> settings (the controller's config and the set-point parameter).
+
+    Raises:
+        ControlError: a value is invalid or the model file cannot be read (a ``ValueError``).
+    """
+    fields = {f.name for f in dataclasses.fields(spec.config_type)}
+    kwargs = {p.name: values[p.name] for p in spec.params if p.name in fields}
+    config = spec.config_type(model=spec.load_model(values), **kwargs)
+    return NodeSettings(config, float(values[spec.setpoint]))
+
+
+def share_config_file(path: str, filename: str, source_file: Path) -> Path:
+    """``path``, or ('') ``config/filename`` of the installed share, else ``source_file``."""
+    if path:
+        return Path(path)
+    try:
+        installed = Path(get_package_share_directory("fpj_control")) / "config" / filename
+        if installed.is_file():
+            return installed
+    except (LookupError, OSError):
+        pass
+    return source_file
+
+
+class MpcNode(Node):
+    """Base of the MPC nodes: parameters, inputs, activation, set-point, diagnostics, ack."""
+
+    #: what the subclass is (set by each subclass)
+    spec: ClassVar[MpcNodeSpec]
+
+    def __init__(self, **node_kwargs: Any) -> None:
+        """Create the node (``node_kwargs`` go to ``Node``: context, parameter_overrides)."""
+        spec = self.spec
+        super().__init__(spec.node_name, **node_kwargs)
+        try:
+            self.settings: NodeSettings[Any] = declare_parameters(
+                self, spec.params, partial(node_settings, spec), self._apply
+            )
+        except ValueError as exc:
+            self.get_logger().error(f"refusing to start, invalid parameters: {exc}")
+            self.destroy_node()
+            raise
+        self.controller = spec.controller_type(self.settings.controller)
+        self.lockstep = LockstepParticipant(self, step_s=self.settings.controller.step_s)
+        self.status: WeldStatus | None = None
+        self.axis: AxisState | None = None
+        self.topic_setpoint = NAN
+        self.active = False
+        self._blocks: dict[str, list[SampleBlock]] = {s.key: [] for s in spec.samples}
+        self.pub_cmd = self.create_publisher(spec.command_type, spec.command_topic, qos.COMMAND)
+        self.pub_diag = self.create_publisher(
+            MpcDiagnostics, spec.diagnostics_topic, qos.DIAGNOSTICS
+        )
+        for sample in spec.samples:
+            self.create_subscription(
+                sample.msg_type, sample.topic, self._sample_callback(sample), qos.SENSOR
+            )
+        self.create_subscription(AxisState, topics.AXIS_STATE, self._on_axis, qos.SENSOR)
+        self.create_subscription(WeldStatus, topics.WELD_STATUS, self._on_status, qos.STATUS)
+        self.create_subscription(Setpoint, spec.setpoint_topic, self._on_setpoint, qos.COMMAND)
+        self.timer = self.create_timer(self.settings.controller.step_s, self._step)
+
+    def _apply(self, settings: NodeSettings[Any]) -> None:
+        step_changed = settings.controller.step_s != self.settings.controller.step_s
+        self.settings = settings
+        self.controller = self.spec.controller_type(settings.controller)
+        self.active = False  # the next active step starts bumplessly
+        if step_changed:
+            self.destroy_timer(self.timer)
+            self.timer = self.create_timer(settings.controller.step_s, self._step)
+
+    def _sample_callback(self, sample: SampleInput) -> Callable[[Any], None]:
+        def take(msg: Any) -> None:
+            values = getattr(msg, sample.field)
+            block = sample_block(msg.header.stamp, msg.sample_period_s, values)
+            if block is not None:
+                self._blocks[sample.key].append(block)
+
+        return take
+
+    def _on_axis(self, msg: AxisState) -> None:
+        self.axis = msg
+
+    def _on_status(self, msg: WeldStatus) -> None:
+        if self.status is None or msg.weld_id != self.status.weld_id:
+            self.topic_setpoint = NAN  # a topic set-point belongs to its weld
+        self.status = msg
+
+    def _on_setpoint(self, msg: Setpoint) -> None:
+        self.topic_setpoint = msg.value  # NaN hands back to the job / parameter
+
+    def setpoint(self) -> float:
+        """The set-point in force: topic, else the job's, else the parameter."""
+        job = NAN if self.status is None else getattr(self.status.job, self.spec.setpoint)
+        for value in (self.topic_setpoint, job):
+            if math.isfinite(value):
+                return float(value)
+        return self.settings.setpoint
+
+    def axis_value(self, field: str) -> float:
+        """A field of the latest ``AxisState`` (NaN before the first)."""
+        return NAN if self.axis is None else getattr(self.axis, field)
+
+    def axis_time_s(self) -> float:
+        """Sample time of the latest ``AxisState``, s (-inf before the first)."""
+        return -math.inf if self.axis is None else to_seconds(self.axis.header.stamp)
+
+    def command(self, t_s: float) -> Any:
+        """A new command message, numbered for the lock-step protocol and stamped ``t_s``."""
+        cmd = self.spec.command_type(
+            source=self.lockstep.name, sequence=self.lockstep.next_sequence()
+        )
+        cmd.header.stamp = from_seconds(t_s)
+        return cmd
+
+    def observe(self, t_s: float, blocks: dict[str, list[SampleBlock]]) -> None:
+        """Hand the samples to the inactive controller (default: ``observe(**blocks)``)."""
+        del t_s
+        self.controller.observe(**blocks)
+
+    def control(
+        self, t_s: float, blocks: dict[str, list[SampleBlock]], setpoint: float
+    ) -> tuple[ControllerStepResult, dict[str, Any]]:
+        """Step the active controller and publish its command.
+
+        Returns:
+            The step result and the controller's own diagnostics fields (``setpoint``,
+            ``measurement``, ``disturbance_estimate``, ``applied_input``, ...).
+        """
+        raise NotImplementedError
+
+    def _step(self) -> None:
+        spec, status = self.spec, self.status
+        step = self.settings.controller.step_s
+        t = round(self.get_clock().now().nanoseconds * 1e-9 / step) * step
+        blocks, self._blocks = self._blocks, {s.key: [] for s in spec.samples}
+        setpoint = self.setpoint()
+        diag = {"controller": spec.controller, "step_time_s": t, "step_s": step}
+        if status is None or not getattr(status, spec.status_flag):
+            self.observe(t, blocks)
+            self.active = False
+            why = "no weld status yet" if status is None else f"phase {status.phase}"
+            reason = f"inactive: {spec.controller} control off ({why})"
+            fields: dict[str, Any] = {"active": False, "reason": reason, "setpoint": setpoint}
+        else:
+            if not self.active:
+                self.controller.reset()  # bumpless: start from the measured state
+                self.active = True
+            res, own = self.control(t, blocks, setpoint)
+            fields = {"active": True, "fallback": res.fallback, "reason": res.reason}
+            fields.update(mpc=res.mpc, **own)
+        self.pub_diag.publish(diagnostics_msg(**diag, **fields))
+        self.lockstep.ack(t, t + step)
