@@ -29,6 +29,7 @@ setup(
             "fpj-weld = fpj_bringup.weld_main:main",
             "fpj-sysid = fpj_bringup.sysid_main:main",
             "fpj-campaign = fpj_bringup.campaign:main",
+            "fpj-faults = fpj_bringup.faults:main",
             "weld_recorder = fpj_bringup.weld_recorder_node:main",
         ],
     },

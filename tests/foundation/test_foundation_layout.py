@@ -46,7 +46,14 @@ EXPECTED_EXECUTABLES = {
     "fpj_sim": {"machine"},
     "fpj_control": {"force_mpc", "temperature_mpc", "identify_force"},
     "fpj_thermal": {"tj_estimator"},
-    "fpj_bringup": {"weld_recorder", "fpj-bag", "fpj-weld", "fpj-campaign", "fpj-sysid"},
+    "fpj_bringup": {
+        "weld_recorder",
+        "fpj-bag",
+        "fpj-weld",
+        "fpj-campaign",
+        "fpj-sysid",
+        "fpj-faults",
+    },
 }
 
 

@@ -1,0 +1,125 @@
+"""Quick tier of the fault campaign: one full (100 mm) weld per case through the real graph.
+
+Every case must show 0 commands outside the machine limits, 0 recorded messages lost, 0
+unhandled exceptions and its designed behaviour (docs/safety.md). Cases that show a known bug in
+a node this campaign does not own are xfails naming the bug (strict unless timing-dependent):
+when it is fixed the xfail turns into a failure and must be removed.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("rclpy")
+
+from fpj_bringup.faults import (
+    CASES,
+    QUICK,
+    Action,
+    FaultCaseError,
+    command_violations,
+    get_case,
+    lost_messages,
+    run_case,
+)
+
+SEAM_MM = 100.0
+KNOWN_BUGS = {
+    "abort-feed": "machine_node lock-step: an AbortWeld outside a tick is never followed by a "
+    "tick: no ABORTED status, no retract, the bag stays open",
+    "invalid-parameters": "controller limits beyond the machine's (depth_max_mm 10, "
+    "depth_rate_max_mm_s 10, speed_max_rpm 5000, acceleration_limit_rpm_s 5000) are accepted "
+    "live; the plunge rate one then yields a clamped command",
+    "recorder-sigkill": "weld_recorder in its own process, started between lock-step welds, "
+    "misses the first tick's sensor messages of the next weld",
+}
+
+#: known bugs that depend on timing (a strict xfail would be flaky)
+RACES = {"recorder-sigkill"}
+
+
+def _domain() -> int:
+    return int(os.environ.get("ROS_DOMAIN_ID", "0"))
+
+
+def test_quick_tier_is_a_subset_covering_the_issue() -> None:
+    items = {get_case(name).item for name in QUICK}
+    assert items == set(range(1, 11)) - {3}  # frozen sensors only in the full campaign
+    assert len({c.name for c in CASES}) == len(CASES)
+    assert set(KNOWN_BUGS) <= set(QUICK)
+
+
+def test_action_validation_rejects_bad_specs() -> None:
+    with pytest.raises(FaultCaseError, match="trigger"):
+        Action("SOMETIME", 1.0, "abort")
+    with pytest.raises(FaultCaseError, match="kind"):
+        Action("FEED", 1.0, "explode")
+    with pytest.raises(FaultCaseError, match="delay"):
+        Action("FEED", -1.0, "abort")
+
+
+def _header(stamp_s: float, payload: bytes = b"") -> bytes:
+    ns = round(stamp_s * 1e9)
+    sec, nsec = divmod(ns, 1_000_000_000)
+    return b"\x00\x01\x00\x00" + sec.to_bytes(4, "little") + nsec.to_bytes(4, "little") + payload
+
+
+def test_lost_messages_compares_exact_bytes_inside_the_window() -> None:
+    observed = [("/a", _header(1.0, b"x")), ("/a", _header(2.0, b"y")), ("/b", _header(5.0))]
+    recorded = [("/a", _header(1.0, b"x")), ("/a", _header(2.0, b"changed"))]
+    lost = lost_messages(observed, recorded, (0, round(3e9)))
+    assert lost == {"/a": 1}  # /b lies outside the window
+
+
+class _Msg:
+    def __init__(self, t: float, **fields: float) -> None:
+        sec, nsec = divmod(round(t * 1e9), 1_000_000_000)
+        self.header = type("H", (), {"stamp": type("S", (), {"sec": sec, "nanosec": nsec})})
+        self.__dict__.update(fields)
+
+
+def test_command_violations_checks_limits_rate_and_applied_state() -> None:
+    axis = [
+        _Msg(
+            1.0,
+            phase=2,
+            spindle_speed_rpm=500.0,
+            spindle_acceleration_rpm_s=0.0,
+            plunge_depth_mm=0.4,
+            plunge_rate_mm_s=0.0,
+        )
+    ]
+    spindle = [
+        _Msg(1.0, mode=1, acceleration_rpm_s=400.0, speed_rpm=540.0),
+        _Msg(1.0, mode=1, acceleration_rpm_s=1500.0, speed_rpm=540.0),
+        _Msg(1.0, mode=0, speed_rpm=float("nan"), acceleration_rpm_s=0.0),
+    ]
+    plunge = [_Msg(1.0, depth_mm=0.42), _Msg(1.0, depth_mm=0.5), _Msg(1.0, depth_mm=2.0)]
+    found = command_violations(spindle, plunge, axis)
+    assert len(found) == 4
+    assert any("acceleration 1500" in f for f in found)
+    assert any("speed nan" in f for f in found)
+    assert any("plunge step +0.100" in f for f in found)
+    assert any("plunge depth 2" in f for f in found)
+    assert command_violations(spindle[:1], plunge[:1], axis) == []
+
+
+@pytest.mark.parametrize(
+    "name",
+    [
+        pytest.param(n, marks=pytest.mark.xfail(strict=n not in RACES, reason=KNOWN_BUGS[n]))
+        if n in KNOWN_BUGS
+        else n
+        for n in QUICK
+    ],
+)
+def test_fault_case(name: str, tmp_path: Path) -> None:
+    result = run_case(get_case(name), tmp_path, domain_id=_domain(), seam_length_mm=SEAM_MM)
+    assert result.outside_limits == 0, result.details
+    assert result.lost == 0, result.details
+    assert result.exceptions == []
+    assert result.failures == [], result.observed
+    assert result.phase == get_case(name).expected.phase
