@@ -28,15 +28,24 @@ from fpj_control.core.force_model import (
 from fpj_control.mpc_node import MpcNode, MpcNodeSpec, SampleInput, share_config_file
 from fpj_interfaces.msg import ForceTorque, PlungeCommand, ToolTemperature
 
+#: the plunge axis' limits (Heller MCH 250 as simulated, docs/sim.md: depth −5..1.5 mm,
+#: 2 mm/s, F_set 500..5000 N); the rate keeps a margin for the axis' own lag
+DEPTH_MIN, DEPTH_MAX, MAX_RATE = -5.0, 1.5, 1.5
 PARAMS = (
     ParamSpec("model_path", "", "force model YAML ('' = the package's pehd_6082 file)"),
-    ParamSpec("force_setpoint_n", 2000.0, "F_set (no job/topic), N", min=100.0, max=10000.0),
+    ParamSpec(
+        "force_setpoint_n",
+        2000.0,
+        "F_set (no job/topic), N; the range also bounds topic set-points",
+        min=500.0,
+        max=5000.0,
+    ),
     ParamSpec("step_s", 0.02, "controller step dt, s", min=0.005, max=0.2),
-    ParamSpec("prediction_horizon", 30, "n_p >= 1 steps"),
-    ParamSpec("control_horizon", 6, "n_c, 1 <= n_c <= n_p"),
-    ParamSpec("depth_min_mm", -1.0, "lowest depth command, mm", min=-10.0, max=10.0),
-    ParamSpec("depth_max_mm", 1.2, "deepest depth command, mm", min=-10.0, max=10.0),
-    ParamSpec("depth_rate_max_mm_s", 1.0, "|dE_t/dt| limit, mm/s", min=0.001, max=10.0),
+    ParamSpec("prediction_horizon", 30, "n_p >= 1 steps", min=1, max=500),
+    ParamSpec("control_horizon", 6, "n_c, 1 <= n_c <= n_p", min=1, max=500),
+    ParamSpec("depth_min_mm", -1.0, "lowest depth command, mm", min=DEPTH_MIN, max=DEPTH_MAX),
+    ParamSpec("depth_max_mm", 1.2, "deepest depth command, mm", min=DEPTH_MIN, max=DEPTH_MAX),
+    ParamSpec("depth_rate_max_mm_s", 1.0, "|dE_t/dt| limit, mm/s", min=0.001, max=MAX_RATE),
     ParamSpec("force_weight", 1.0, "weight on (F - F_set)^2 per (100 N)^2", min=1e-6, max=1e6),
     ParamSpec("depth_move_weight", 0.05, "weight per (0.01 mm)^2 of move", min=0.0, max=1e6),
     ParamSpec("overshoot_limit_n", 150.0, "soft F <= F_set + limit, N", min=1.0, max=5000.0),

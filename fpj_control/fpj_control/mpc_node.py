@@ -144,6 +144,7 @@ class MpcNode(Node):
         self.status: WeldStatus | None = None
         self.axis: AxisState | None = None
         self.topic_setpoint = NAN
+        self.setpoints_rejected = 0
         self.active = False
         self._blocks: dict[str, list[SampleBlock]] = {s.key: [] for s in spec.samples}
         self.pub_cmd = self.create_publisher(spec.command_type, spec.command_topic, qos.COMMAND)
@@ -186,7 +187,17 @@ class MpcNode(Node):
         self.status = msg
 
     def _on_setpoint(self, msg: Setpoint) -> None:
-        self.topic_setpoint = msg.value  # NaN hands back to the job / parameter
+        """Take a topic set-point within the set-point parameter's range; NaN hands back."""
+        (spec,) = (p for p in self.spec.params if p.name == self.spec.setpoint)
+        value = float(msg.value)
+        if math.isfinite(value) and not spec.min <= value <= spec.max:
+            self.setpoints_rejected += 1
+            self.get_logger().warning(
+                f"set-point {value:g} from {msg.source or 'unknown'} outside "
+                f"[{spec.min:g}, {spec.max:g}] ({spec.name}): ignored, keeping {self.setpoint():g}"
+            )
+            return
+        self.topic_setpoint = value  # NaN hands back to the job / parameter
 
     def setpoint(self) -> float:
         """The set-point in force: topic, else the job's, else the parameter."""

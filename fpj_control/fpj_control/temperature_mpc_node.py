@@ -33,19 +33,26 @@ from fpj_control.mpc_node import MpcNode, MpcNodeSpec, SampleInput, share_config
 from fpj_interfaces.msg import ForceTorque, SpindleCommand, ToolTemperature
 
 NAN = math.nan
+#: the spindle's limits (Heller MCH 250 as simulated, docs/sim.md): commands beyond them
+#: would only be clamped by the machine, so the controller may not be set beyond them
+MAX_SPEED, MAX_ACCEL = 2000.0, 1000.0
 PARAMS = (
     ParamSpec("model_path", "", "temperature model YAML ('' = the package's pehd_6082 file)"),
     ParamSpec(
-        "temperature_setpoint_c", 250.0, "T_F set-point (no job/topic), degC", min=0, max=600
+        "temperature_setpoint_c",
+        250.0,
+        "T_F set-point (no job/topic), degC; the range also bounds topic set-points",
+        min=30.0,
+        max=420.0,
     ),
     ParamSpec("step_s", 0.1, "controller step dt, s", min=0.01, max=1.0),
-    ParamSpec("prediction_horizon", 80, "n_p >= 1 steps"),
-    ParamSpec("control_horizon", 20, "n_c, 1 <= n_c <= n_p"),
+    ParamSpec("prediction_horizon", 80, "n_p >= 1 steps", min=1, max=500),
+    ParamSpec("control_horizon", 20, "n_c, 1 <= n_c <= n_p", min=1, max=500),
     ParamSpec("tau_s", NAN, "time constant tau override, s (NaN = model file)"),
     ParamSpec("c1_c_per_w", NAN, "c1 override, degC/W (NaN = model file)"),
-    ParamSpec("acceleration_limit_rpm_s", 500.0, "|u| limit, 1/min/s"),
-    ParamSpec("speed_min_rpm", 150.0, "n_min, 1/min"),
-    ParamSpec("speed_max_rpm", 1200.0, "n_max, 1/min"),
+    ParamSpec("acceleration_limit_rpm_s", 500.0, "|u| limit, 1/min/s", min=1.0, max=MAX_ACCEL),
+    ParamSpec("speed_min_rpm", 150.0, "n_min, 1/min", min=0.0, max=MAX_SPEED),
+    ParamSpec("speed_max_rpm", 1200.0, "n_max, 1/min", min=1.0, max=MAX_SPEED),
     ParamSpec("temperature_weight", 1.0e-2, "weight on (T_F - T_set)^2, 1/K^2", min=0, max=1e3),
     ParamSpec("overshoot_limit_c", 2.0, "soft T_F <= T_set + limit, K", min=0.1, max=100.0),
     ParamSpec("temperature_max_c", 500.0, "soft T_F maximum, degC", min=50.0, max=1000.0),

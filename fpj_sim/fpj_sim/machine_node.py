@@ -83,7 +83,7 @@ class MachineNode(Node):
             self._ticker = self.create_timer(0.001, self._lockstep_poll)
 
     def _lockstep_poll(self) -> None:
-        if not self.machine.running:
+        if not self.machine.in_motion:
             return  # lock-step time stands still between welds (see _maybe_lockstep_tick)
         if self.gate.may_advance_past(self.machine.time_s):
             self._tick()
@@ -96,12 +96,14 @@ class MachineNode(Node):
     def _maybe_lockstep_tick(self) -> None:
         """Tick now if lock-step allows it.
 
-        Between welds lock-step time stands still: a weld then starts at a sim time that does
-        not depend on how long the graph waited (discovery, service calls), so a run is
+        Between welds, once the machine is at rest (statuses published, tool retracted,
+        spindle stopped), lock-step time stands still: a weld then starts at a sim time that
+        does not depend on how long the graph waited (discovery, service calls), so a run is
         identical for a seed, bit for bit.
         """
         lockstep = self.settings.clock_mode == "lockstep"
-        if lockstep and self.machine.running and self.gate.may_advance_past(self.machine.time_s):
+        moving = self.machine.in_motion
+        if lockstep and moving and self.gate.may_advance_past(self.machine.time_s):
             self._tick()
 
     def _tick(self) -> None:
@@ -183,6 +185,8 @@ class MachineNode(Node):
     def _on_abort(self, request: AbortWeld.Request, response: AbortWeld.Response) -> Any:
         result = self.machine.abort(request.reason)
         response.accepted, response.message = result.accepted, result.reason
+        if result.accepted:
+            self._wait_started = time.monotonic()  # lock-step: time runs until at rest
         return response
 
 

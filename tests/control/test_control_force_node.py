@@ -165,8 +165,10 @@ def test_invalid_live_parameter_change_is_rejected(ros_context, executor) -> Non
     executor.add_node(node)
     for name, value, match in (
         ("control_horizon", 100, "n_c must be in"),
-        ("prediction_horizon", 0, "n_p must be >= 1"),
-        ("depth_min_mm", 2.0, "depth bounds crossed"),
+        ("prediction_horizon", 0, "prediction_horizon out of range. Min: 1"),
+        ("depth_max_mm", 10.0, "depth_max_mm out of range"),
+        ("depth_rate_max_mm_s", 10.0, "depth_rate_max_mm_s out of range"),
+        ("depth_min_mm", 1.4, "depth bounds crossed"),
         ("runout_filter", "notch", "unknown"),
         ("model_path", "/nonexistent/model.yaml", "cannot read"),
     ):
@@ -180,7 +182,7 @@ def test_invalid_live_parameter_change_is_rejected(ros_context, executor) -> Non
 @pytest.mark.parametrize(
     ("params", "match"),
     [
-        ({"prediction_horizon": 0}, "n_p must be >= 1"),
+        ({"prediction_horizon": 0}, "prediction_horizon out of range. Min: 1"),
         ({"control_horizon": 31}, "n_c must be in"),
         ({"depth_max_mm": -2.0}, "depth bounds crossed"),
     ],

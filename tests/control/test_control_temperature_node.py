@@ -158,7 +158,9 @@ def test_invalid_live_parameter_change_is_rejected(ros_context, executor) -> Non
     executor.add_node(node)
     for name, value, match in (
         ("control_horizon", 100, "n_c must be in"),
-        ("prediction_horizon", 0, "n_p must be >= 1"),
+        ("prediction_horizon", 0, "prediction_horizon out of range. Min: 1"),
+        ("speed_max_rpm", 5000.0, "speed_max_rpm out of range"),
+        ("acceleration_limit_rpm_s", 5000.0, "acceleration_limit_rpm_s out of range"),
         ("tau_s", -1.0, "tau_s must be > 0"),
         ("speed_min_rpm", 1300.0, "speed bounds crossed"),
         ("model_path", "/nonexistent/model.yaml", "cannot read"),
@@ -177,7 +179,7 @@ def test_invalid_live_parameter_change_is_rejected(ros_context, executor) -> Non
 @pytest.mark.parametrize(
     ("params", "match"),
     [
-        ({"prediction_horizon": 0}, "n_p must be >= 1"),
+        ({"prediction_horizon": 0}, "prediction_horizon out of range. Min: 1"),
         ({"control_horizon": 81}, "n_c must be in"),
         ({"tau_s": 0.0}, "tau_s must be > 0"),
         ({"speed_min_rpm": 1200.0}, "speed bounds crossed"),

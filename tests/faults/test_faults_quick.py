@@ -28,8 +28,6 @@ from fpj_bringup.faults import (
 
 SEAM_MM = 100.0
 KNOWN_BUGS = {
-    "abort-feed": "machine_node lock-step: an AbortWeld outside a tick is never followed by a "
-    "tick: no ABORTED status, no retract, the bag stays open",
     "invalid-parameters": "controller limits beyond the machine's (depth_max_mm 10, "
     "depth_rate_max_mm_s 10, speed_max_rpm 5000, acceleration_limit_rpm_s 5000) are accepted "
     "live; the plunge rate one then yields a clamped command",

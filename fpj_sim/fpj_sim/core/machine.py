@@ -252,6 +252,20 @@ class MachineSim:
         return self._pending_job is not None or self.phase in RUNNING
 
     @property
+    def in_motion(self) -> bool:
+        """A weld runs, or the machine still has to publish a status, retract or spin down.
+
+        After DONE everything is at rest; after an abort the tool still retracts and the
+        spindle stops over the next ticks (lock-step time must run on until then).
+        """
+        return (
+            self.running
+            or bool(self._pending_statuses)
+            or self._spindle.speed_rpm > 0.0
+            or abs(self._axis.depth_mm - self._axis.target_mm) > 1e-9
+        )
+
+    @property
     def weld_id(self) -> str:
         """Id of the weld in progress (or the last one), "" before the first."""
         return self._weld.weld_id if self._weld else ""

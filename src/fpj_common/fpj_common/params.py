@@ -19,6 +19,7 @@ from rcl_interfaces.msg import (
     ParameterDescriptor,
     SetParametersResult,
 )
+from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
@@ -74,7 +75,11 @@ def declare_parameters(
         ValueError: the start values (defaults or a parameter file) are inconsistent.
     """
     for spec in specs:
-        node.declare_parameter(spec.name, spec.default, spec.descriptor())
+        try:
+            node.declare_parameter(spec.name, spec.default, spec.descriptor())
+        except (InvalidParameterValueException, InvalidParameterTypeException) as exc:
+            msg = f"parameter {spec.name}: {exc}"
+            raise ValueError(msg) from None
     names = [spec.name for spec in specs]
 
     def current() -> dict[str, Any]:
