@@ -30,6 +30,13 @@ SHORT = WeldJobSpec(seam_length_mm=80.0, feed_rate_mm_min=600.0, seed=1)
         (WeldJobSpec(seam_length_mm=70.0), "seam length 70.0 mm must be > 70"),
         (WeldJobSpec(seam_length_mm=20.0), "seam length 20.0 mm must be > 70"),
         (WeldJobSpec(n_start_rpm=0.0), "n_start 0.0 1/min outside"),
+        (WeldJobSpec(target_joining_temperature_c=5000.0), "T_J target 5000.0 degC outside"),
+        (WeldJobSpec(target_melt_depth_mm=100.0), "below the plastic's thickness 5 mm"),
+        (WeldJobSpec(target_melt_depth_mm=-1.0), "melt-depth target -1.0 mm must be > 0"),
+        (
+            WeldJobSpec(target_joining_temperature_c=230.0, target_melt_depth_mm=0.5),
+            "not both",
+        ),
         (
             WeldJobSpec(speed_schedule_position_mm=(100.0,), speed_schedule_rpm=()),
             "1 positions but 0 speeds",

@@ -7,7 +7,7 @@ import math
 from dataclasses import dataclass, replace
 
 from fpj_sim.core.config import MachineLimits
-from fpj_sim.core.materials import PRESETS
+from fpj_sim.core.materials import PRESETS, MaterialPreset
 
 DEFAULT_FEED_RATE_MM_MIN = 450.0
 DEFAULT_N_START_RPM = 500.0
@@ -104,7 +104,32 @@ def validate_job(job: WeldJobSpec, limits: MachineLimits) -> str:
             f"seam length {seam} mm must be > {limits.seam_length_min_mm:g} mm "
             f"(60 mm run-in + 10 mm run-out) and <= {limits.seam_length_max_mm:g} mm"
         )
-    return _schedule_problem(job, limits)
+    return _target_problem(job, preset) or _schedule_problem(job, limits)
+
+
+def _target_problem(job: WeldJobSpec, preset: MaterialPreset) -> str:
+    """Why the T_J / melt-depth targets of the feed-forward are impossible ("" when not).
+
+    T_J lies below T_F (the aluminium sheet conducts it down), so a T_J target must lie in
+    the plastic's T_F range too; a melt layer must be thinner than the plastic part; at most
+    one target may be set.
+    """
+    tj, melt = job.target_joining_temperature_c, job.target_melt_depth_mm
+    if math.isfinite(tj) and math.isfinite(melt):
+        return "set either a T_J target or a melt-depth target, not both"
+    if math.isinf(tj) or (math.isfinite(tj) and not preset.temperature_setpoint_allowed(tj)):
+        low, high = preset.temperature_setpoint_range_c
+        return (
+            f"T_J target {tj} degC outside what {preset.plastic.layer.name} allows "
+            f"({low:g}, {high:g}] degC"
+        )
+    thickness = preset.plastic.layer.thickness_mm
+    if math.isinf(melt) or (math.isfinite(melt) and not 0.0 < melt < thickness):
+        return (
+            f"melt-depth target {melt} mm must be > 0 and below the plastic's thickness "
+            f"{thickness:g} mm"
+        )
+    return ""
 
 
 def _schedule_problem(job: WeldJobSpec, limits: MachineLimits) -> str:
