@@ -53,6 +53,9 @@ PARAMS = (
     ParamSpec("runout_filter", "fit", "run-out removal: 'fit' or 'mean'"),
     ParamSpec("force_stale_after_s", 0.1, "force older -> hold, s", min=0.001, max=10.0),
     ParamSpec("temperature_stale_after_s", 0.5, "T_F older -> hold, s", min=0.001, max=10.0),
+    ParamSpec(
+        "detect_frozen_sensors", True, "samples repeating one value beyond the stale limit: hold"
+    ),
     ParamSpec("depth_stale_after_s", 0.1, "axis state older -> hold, s", min=0.001, max=10.0),
 )
 

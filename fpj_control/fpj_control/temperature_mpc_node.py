@@ -56,6 +56,9 @@ PARAMS = (
     ParamSpec("temperature_weight", 1.0e-2, "weight on (T_F - T_set)^2, 1/K^2", min=0, max=1e3),
     ParamSpec("overshoot_limit_c", 2.0, "soft T_F <= T_set + limit, K", min=0.1, max=100.0),
     ParamSpec("temperature_max_c", 500.0, "soft T_F maximum, degC", min=50.0, max=1000.0),
+    ParamSpec(
+        "detect_frozen_sensors", True, "samples repeating one value beyond the stale limit: hold"
+    ),
     ParamSpec("stale_after_s", 0.5, "data older than this -> safe move, s", min=0.01, max=10.0),
 )
 

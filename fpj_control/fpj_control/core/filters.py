@@ -102,6 +102,22 @@ class SampleBuffer:
         good = np.flatnonzero(np.isfinite(self._v))
         return float(self._t[good[-1]]) if good.size else -math.inf
 
+    @property
+    def unchanged_for_s(self) -> float:
+        """How long the newest finite samples have repeated one value exactly, s.
+
+        A live sensor with noise never repeats a float exactly; a frozen one (a TMS or
+        amplifier that resends its last value) does: its samples keep coming, fresh in time,
+        and only this tells that they are stale.
+        """
+        good = np.flatnonzero(np.isfinite(self._v))
+        if good.size < 2:
+            return 0.0
+        v, t = self._v[good], self._t[good]
+        changed = np.flatnonzero(v != v[-1])
+        first = changed[-1] + 1 if changed.size else 0
+        return float(t[-1] - t[first])
+
     def window_mean(self, window_s: float) -> float:
         """Mean of the finite samples in ``[t_latest - window_s, t_latest]`` (NaN if none).
 
@@ -134,6 +150,17 @@ class SampleBuffer:
         dt = t - t_mean
         slope = float(np.dot(dt, v - v_mean) / np.dot(dt, dt))
         return v_mean - slope * t_mean
+
+
+def frozen_problems(
+    inputs: Iterable[tuple[str, SampleBuffer, float]],
+) -> list[str]:
+    """``"<name> frozen (...)"`` for each ``(name, buffer, limit s)`` unchanged too long."""
+    return [
+        f"{name} frozen ({buffer.unchanged_for_s:.3f} s unchanged > {limit_s:.3f} s)"
+        for name, buffer, limit_s in inputs
+        if buffer.unchanged_for_s > limit_s
+    ]
 
 
 def revolution_window_s(speed_rpm: float, *, max_window_s: float) -> float:

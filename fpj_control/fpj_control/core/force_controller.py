@@ -40,7 +40,7 @@ from fpj_control.core.checks import (
     require_type,
 )
 from fpj_control.core.controller_common import ControllerStepResult, LastValueCache, data_problems
-from fpj_control.core.filters import SampleBlock, SampleBuffer
+from fpj_control.core.filters import SampleBlock, SampleBuffer, frozen_problems
 from fpj_control.core.force_model import (
     DiscreteForceModel,
     ForceModelParams,
@@ -135,6 +135,11 @@ class RunoutFilter:
         """Time of the newest finite sample, s (-inf when none)."""
         return self._buffer.latest_time_s
 
+    @property
+    def samples(self) -> SampleBuffer:
+        """The raw force samples (for the stale / frozen checks)."""
+        return self._buffer
+
     def window_s(self, speed_rpm: float) -> float:
         """Whole revolutions spanning at least ``min_window_s`` (capped), s."""
         if not math.isfinite(speed_rpm) or abs(speed_rpm) * self.max_window_s <= 60.0:
@@ -187,6 +192,9 @@ class ForceControllerConfig:
         temperature_trend: extrapolate the temperature over the horizon with its trend.
         temperature_window_s: line fit of the TMS samples, s.
         temperature_trend_window_s: slope of the filtered temperature over this span, s.
+        detect_frozen_sensors: treat an input whose samples repeat one value exactly for longer
+            than its stale limit as stale (a frozen TMS or amplifier); off for idealised,
+            noise-free inputs, on in the nodes (real sensors never repeat a float exactly).
         schedule_quantum_c: the stage temperatures that schedule K(T) are rounded to this
             grid (0 = exact); 0.5 K changes K by < 0.1 %, and a held temperature then keeps
             the model, and OSQP's factorisation, unchanged from step to step, K.
@@ -221,6 +229,7 @@ class ForceControllerConfig:
     temperature_window_s: float = 0.05
     temperature_trend_window_s: float = 0.5
     schedule_quantum_c: float = 0.5
+    detect_frozen_sensors: bool = False
     runout_filter: str = "fit"
     force_window_min_s: float = 0.05
     force_window_max_s: float = 0.5
@@ -477,6 +486,11 @@ class ForceController:
             )
         bad_setpoint = math.isfinite(setpoint_n) and setpoint_n <= 0.0
         extra = [f"set-point {setpoint_n:g} N not positive"] if bad_setpoint else []
+        if cfg.detect_frozen_sensors:
+            frozen = [("force", self._force.samples, cfg.force_stale_after_s)]
+            if cfg.temperature_scheduling:
+                frozen.append(("temperature", self._temperature, cfg.temperature_stale_after_s))
+            extra += frozen_problems(frozen)
         return data_problems(t_s, values, stamps, extra=extra, tolerance_s=1e-9)
 
     def _kf_start(self, force_n: float, depth_mm: float, gain: float) -> None:

@@ -34,7 +34,12 @@ from fpj_control.core.checks import (
     require_type,
 )
 from fpj_control.core.controller_common import ControllerStepResult, LastValueCache, data_problems
-from fpj_control.core.filters import SampleBlock, SampleBuffer, revolution_window_s
+from fpj_control.core.filters import (
+    SampleBlock,
+    SampleBuffer,
+    frozen_problems,
+    revolution_window_s,
+)
 from fpj_control.core.kalman import KalmanFilter
 from fpj_control.core.mpc import LtvMpc, MpcConfig, MpcResult
 from fpj_control.core.temperature_model import (
@@ -76,6 +81,9 @@ class TemperatureControllerConfig:
         stale_after_s: data older than this (by sample time) are stale, s.
         temperature_window_s: averaging window of the TMS samples, s.
         max_torque_window_s: longest torque averaging window (slow spindle), s.
+        detect_frozen_sensors: treat an input whose samples repeat one value exactly for longer
+            than its stale limit as stale (a frozen TMS or amplifier); off for idealised,
+            noise-free inputs, on in the nodes (real sensors never repeat a float exactly).
         torque_quantum_nm: the torque that builds A(M) is rounded to this grid (0 = exact);
             0.1 N·m is 0.4 % of the 25 N·m operating point, far below the model's
             uncertainty, and keeps A(M) and so OSQP's factorisation unchanged between steps
@@ -110,6 +118,7 @@ class TemperatureControllerConfig:
     temperature_window_s: float = 0.05
     max_torque_window_s: float = 1.0
     torque_quantum_nm: float = 0.1
+    detect_frozen_sensors: bool = False
     speed_noise_rpm: float = 1.0
     temperature_noise_c: float = 0.5
     temperature_process_noise_c: float = 0.05
@@ -316,6 +325,11 @@ class TemperatureController:
                 ("torque", self._torque.latest_time_s, stale_s),
                 ("speed", speed_time_s, stale_s),
             ),
+            extra=frozen_problems(
+                (("temperature", self._temperature, stale_s), ("torque", self._torque, stale_s))
+            )
+            if self.config.detect_frozen_sensors
+            else (),
         )
 
     def _kf_matrices(
