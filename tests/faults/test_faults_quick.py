@@ -27,16 +27,10 @@ from fpj_bringup.faults import (
 )
 
 SEAM_MM = 100.0
-KNOWN_BUGS = {
-    "invalid-parameters": "controller limits beyond the machine's (depth_max_mm 10, "
-    "depth_rate_max_mm_s 10, speed_max_rpm 5000, acceleration_limit_rpm_s 5000) are accepted "
-    "live; the plunge rate one then yields a clamped command",
-    "recorder-sigkill": "weld_recorder in its own process, started between lock-step welds, "
-    "misses the first tick's sensor messages of the next weld",
-}
+KNOWN_BUGS: dict[str, str] = {}
 
 #: known bugs that depend on timing (a strict xfail would be flaky)
-RACES = {"recorder-sigkill"}
+RACES: set[str] = set()
 
 
 def _domain() -> int:

@@ -49,8 +49,8 @@ PARAMS = (
     ),
     ParamSpec(
         "pre_roll_s",
-        0.0,
-        "also record messages this long before the PLUNGE status",
+        0.1,
+        "also record messages this long (log time) before the PLUNGE status",
         min=0.0,
         max=10.0,
     ),
