@@ -8,7 +8,6 @@ Thin node around :class:`fpj_bringup.bag.recording.WeldRecording`: it discovers 
 
 from __future__ import annotations
 
-import importlib
 from typing import Any
 
 from rclpy.clock import Clock, ClockType
@@ -30,61 +29,22 @@ from fpj_bringup.bag.recording import (
     WeldRecording,
     topic_selected,
 )
+from fpj_bringup.recorder_params import PARAMS
 from fpj_common import qos, topics
+from fpj_common.messages import message_class, message_dict
 from fpj_common.node_main import run_node
-from fpj_common.params import ParamSpec, declare_parameters
+from fpj_common.params import declare_parameters
 from fpj_interfaces.msg import WeldStatus
 
-PARAMS = (
-    ParamSpec("output_dir", "bags", "folder receiving one bag folder per weld"),
-    ParamSpec("storage", "mcap", "bag storage: mcap or sqlite3"),
-    ParamSpec("include", ["/fpj/**"], "topic globs to record (* spans /)"),
-    ParamSpec("exclude", [""], "topic globs not to record"),
-    ParamSpec(
-        "flush_interval_s",
-        0.25,
-        "longest time between flushes (lost on SIGKILL)",
-        min=0.01,
-        max=60.0,
-    ),
-    ParamSpec(
-        "pre_roll_s",
-        0.1,
-        "also record messages this long (log time) before the PLUNGE status",
-        min=0.0,
-        max=10.0,
-    ),
-    ParamSpec(
-        "close_delay_s",
-        1.0,
-        "wall time a finished weld's bag stays open for late messages of its last tick",
-        min=0.0,
-        max=60.0,
-    ),
-    ParamSpec(
-        "discovery_period_s", 0.5, "wall time between topic discoveries", min=0.01, max=60.0
-    ),
-)
-SENSOR_TOPICS = {topics.FORCE_TORQUE, topics.TOOL_TEMPERATURE, topics.AXIS_STATE}
-COMMAND_TOPICS = {topics.SPINDLE_COMMAND, topics.PLUNGE_COMMAND}
 _ZERO = QosTime(0, 0)
-
-
-def get_message(msgtype: str) -> Any:
-    """Message class of ``pkg/msg/Type``."""
-    package, kind, name = msgtype.split("/")
-    return getattr(importlib.import_module(f"{package}.{kind}"), name)
-
-
-def profile_for(topic: str) -> QoSProfile:
-    """The ``fpj_common.qos`` profile of a topic."""
-    if topic == topics.WELD_STATUS:
-        return qos.STATUS
-    if topic in SENSOR_TOPICS:
-        return qos.SENSOR
-    if topic in COMMAND_TOPICS:
-        return qos.COMMAND
-    return qos.DIAGNOSTICS
+COUNTERS = (
+    "spindle_commands_clamped",
+    "plunge_commands_clamped",
+    "commands_non_finite",
+    "watchdog_holds",
+)
+get_message = message_class  # the names other modules import from here
+profile_for = qos.profile_for
 
 
 def to_bag_qos(profile: QoSProfile) -> Qos:
@@ -100,17 +60,6 @@ def to_bag_qos(profile: QoSProfile) -> Qos:
         _ZERO,
         False,
     )
-
-
-def message_dict(msg: Any) -> dict[str, Any]:
-    """Flat JSON-safe dict of a message's fields (arrays as lists)."""
-    out: dict[str, Any] = {}
-    for name in msg.get_fields_and_field_types():
-        value = getattr(msg, name)
-        out[name] = (
-            list(value) if hasattr(value, "__len__") and not isinstance(value, str) else (value)
-        )
-    return out
 
 
 class WeldRecorder(Node):
@@ -186,17 +135,7 @@ class WeldRecorder(Node):
                 WeldStatus.PHASE_ABORTED,
             ):
                 outcome = {"phase": PHASE_NAMES[status.phase], "message": status.message}
-                outcome.update(
-                    {
-                        k: int(getattr(status, k))
-                        for k in (
-                            "spindle_commands_clamped",
-                            "plunge_commands_clamped",
-                            "commands_non_finite",
-                            "watchdog_holds",
-                        )
-                    }
-                )
+                outcome.update({k: int(getattr(status, k)) for k in COUNTERS})
                 self.recording.finished(outcome, log_time_ns=now_ns)
 
         return on_message

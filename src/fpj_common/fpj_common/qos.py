@@ -8,6 +8,8 @@ from __future__ import annotations
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+from fpj_common import topics
+
 #: sensor blocks (force/torque, tool temperature, axis state): deep enough for 10 s at 50 Hz
 SENSOR = QoSProfile(
     history=HistoryPolicy.KEEP_LAST, depth=500, reliability=ReliabilityPolicy.RELIABLE
@@ -39,3 +41,18 @@ LOCKSTEP = QoSProfile(
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.TRANSIENT_LOCAL,
 )
+
+
+def profile_for(topic: str) -> QoSProfile:
+    """The profile of an fpj topic (subscribers that must match every publisher use it)."""
+    if topic == topics.WELD_STATUS:
+        return STATUS
+    if topic == topics.LOCKSTEP_ACK:
+        return LOCKSTEP
+    if topic in (topics.FORCE_TORQUE, topics.TOOL_TEMPERATURE, topics.AXIS_STATE):
+        return SENSOR
+    if topic in (topics.SPINDLE_COMMAND, topics.PLUNGE_COMMAND):
+        return COMMAND
+    if topic == topics.CLOCK:
+        return CLOCK
+    return DIAGNOSTICS
