@@ -15,7 +15,7 @@ from rclpy.node import Node
 from fpj_common import qos, topics
 from fpj_common.lockstep import LockstepParticipant
 from fpj_common.node_main import run_node
-from fpj_common.params import ParamSpec, declare_parameters
+from fpj_common.params import declare_parameters
 from fpj_common.stamps import from_seconds, to_seconds
 from fpj_interfaces.msg import AxisState, Setpoint, ThermalEstimate, ToolTemperature, WeldStatus
 from fpj_thermal.core.estimator import EstimatorConfig, ToolPassEstimator
@@ -23,32 +23,9 @@ from fpj_thermal.core.feedforward import FeedForward
 from fpj_thermal.core.materials import preset_stack
 from fpj_thermal.core.tool_pass import ToolPassModel
 from fpj_thermal.errors import ThermalError
+from fpj_thermal.estimator_params import PARAMS, build
 
 NAN = math.nan
-PARAMS = (
-    ParamSpec("material", "pehd_6082", "preset used until a WeldJob names one"),
-    ParamSpec("cells_per_layer", 50, "FDM cells per layer", min=5, max=400),
-    ParamSpec("backing_thickness_mm", 20.0, "steel backing plate, mm", min=1.0, max=200.0),
-    ParamSpec("latent_heat", True, "melting of the plastic as an apparent c_p peak"),
-    ParamSpec("contact_resistance_m2k_w", 0.0, "contact resistance, m2K/W", min=0.0, max=0.1),
-    ParamSpec("update_period_s", 0.1, "estimate / set-point period, s", min=0.02, max=1.0),
-    ParamSpec("stale_after_s", 0.25, "T_F older than this is missing, s", min=0.01, max=5.0),
-    ParamSpec("target_joining_temperature_c", NAN, "T_J target (NaN: the job's / off)"),
-    ParamSpec("target_melt_depth_mm", NAN, "melt-layer target, mm (NaN: the job's / off)"),
-    ParamSpec("publish_profile", True, "publish the peak-temperature profile"),
-)
-
-
-def build(values: dict[str, Any]) -> dict[str, Any]:
-    """Validate a parameter set (raises ThermalError, a ValueError, when invalid)."""
-    preset_stack(values["material"])  # unknown preset -> MaterialError
-    for name in ("target_joining_temperature_c", "target_melt_depth_mm"):
-        v = values[name]
-        if not math.isnan(v) and not (math.isfinite(v) and v > 0.0):
-            msg = f"{name} must be NaN (off) or finite and > 0, got {v}"
-            raise ThermalError(msg)
-    EstimatorConfig(stale_after_s=values["stale_after_s"])
-    return dict(values)
 
 
 class TjEstimatorNode(Node):
