@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+from collections import Counter
+
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
+from fpj_common import topics
 from fpj_common.stamps import from_seconds
 from fpj_interfaces.msg import AxisState, ForceTorque, ToolTemperature, WeldJob, WeldStatus
 from fpj_sim.core.jobs import WeldJobSpec
@@ -13,6 +16,7 @@ from fpj_sim.core.machine import (
     ForceTorqueBlock,
     MachineSim,
     StatusSnapshot,
+    TickOutput,
 )
 from fpj_sim.core.sensors import TemperatureBlock
 
@@ -142,3 +146,34 @@ def diagnostics_msg(
     msg = DiagnosticArray(status=[status])
     msg.header.stamp = from_seconds(time_s)
     return msg
+
+
+class WeldMessageCounter(Counter):
+    """Messages the machine node published per topic in the current / last weld.
+
+    Counted from the tick of the weld's PLUNGE status to the tick of its DONE / ABORTED
+    status: what the weld's bag must hold (the recorder's counter check).
+    """
+
+    def __init__(self) -> None:
+        """Start empty, not counting."""
+        super().__init__()
+        self.counting = False
+
+    def count(self, out: TickOutput) -> None:
+        """Count what the machine node publishes for one tick."""
+        phases = [status.phase for status in out.statuses]
+        if WeldStatus.PHASE_PLUNGE in phases and not self.counting:
+            self.clear()
+            self.counting = True
+        if self.counting:
+            self.update(
+                {
+                    topics.FORCE_TORQUE: 1,
+                    topics.TOOL_TEMPERATURE: len(out.temperature_blocks),
+                    topics.AXIS_STATE: 1,
+                    topics.WELD_STATUS: len(out.statuses),
+                }
+            )
+        if WeldStatus.PHASE_DONE in phases or WeldStatus.PHASE_ABORTED in phases:
+            self.counting = False

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import time
-from collections import Counter
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray
@@ -43,8 +42,7 @@ class MachineNode(Node):
         self._pending_machine_config = None
         #: messages published per topic in the current / last weld, from the tick of its
         #: PLUNGE status to the tick of its DONE / ABORTED status (what its bag must hold)
-        self.published: Counter[str] = Counter()
-        self._counting = False
+        self.published = conv.WeldMessageCounter()
         self.last_tick: TickOutput | None = None
         pub = self.create_publisher
         self._pub_clock = pub(Clock, topics.CLOCK, qos.CLOCK)
@@ -114,7 +112,7 @@ class MachineNode(Node):
         self._pub_axis.publish(conv.axis_msg(out.axis))
         for status in out.statuses:
             self._pub_status.publish(conv.status_msg(status))
-        self._count_published(out)
+        self.published.count(out)
         for event in out.events:
             self.get_logger().info(f"{out.time_s:.2f} s: {event}")
         if out.time_s >= self._next_diag_s - 1e-9:
@@ -122,22 +120,6 @@ class MachineNode(Node):
             self._publish_diagnostics(out.time_s)
         self._wait_started = time.monotonic()
         self._pub_clock.publish(Clock(clock=from_seconds(out.time_s)))
-
-    def _count_published(self, out: TickOutput) -> None:
-        phases = [status.phase for status in out.statuses]
-        if WeldStatus.PHASE_PLUNGE in phases and not self._counting:
-            self.published, self._counting = Counter(), True
-        if self._counting:
-            self.published.update(
-                {
-                    topics.FORCE_TORQUE: 1,
-                    topics.TOOL_TEMPERATURE: len(out.temperature_blocks),
-                    topics.AXIS_STATE: 1,
-                    topics.WELD_STATUS: len(out.statuses),
-                }
-            )
-        if WeldStatus.PHASE_DONE in phases or WeldStatus.PHASE_ABORTED in phases:
-            self._counting = False
 
     def _publish_diagnostics(self, time_s: float) -> None:
         self._pub_diag.publish(
