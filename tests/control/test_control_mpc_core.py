@@ -6,8 +6,10 @@ import dataclasses
 
 import numpy as np
 import pytest
+import scipy.sparse as sp
+from scipy.optimize import minimize
 
-from fpj_control.core.mpc import LtvMpc, MpcConfig
+from fpj_control.core.mpc import ActiveSetQp, LtvMpc, MpcConfig
 from fpj_control.errors import MpcConfigError
 
 # double integrator: x = [position, velocity], u = acceleration
@@ -142,12 +144,14 @@ def test_scaling_does_not_change_the_solution() -> None:
     assert plain.cost == pytest.approx(scaled.cost, rel=1e-5)
 
 
-def test_reset_makes_a_solve_independent_of_the_solves_before() -> None:
+@pytest.mark.parametrize("active_set", [True, False])
+def test_reset_makes_a_solve_independent_of_the_solves_before(active_set: bool) -> None:
     """After reset() the same data give the same solution, bit for bit, as a fresh solver."""
-    cfg = _config(eps_abs=1e-4, eps_rel=1e-4)  # loose: the warm start would show otherwise
+    # loose OSQP tolerances: its warm start would show otherwise
+    cfg = _config(eps_abs=1e-4, eps_rel=1e-4, active_set=active_set)
     used = LtvMpc(cfg)
     x = np.zeros(2)
-    for k in range(40):  # a history of other solves (adapted rho, warm start)
+    for k in range(40):  # a history of other solves (adapted rho, warm starts)
         res = used.step(x, A, B * (1.0 + 0.01 * k), reference=[1.0 + 0.1 * k])
         x = A @ x + B @ res.first_move
     x0, b1 = np.array([0.3, -0.2]), B * 1.3
@@ -158,7 +162,175 @@ def test_reset_makes_a_solve_independent_of_the_solves_before() -> None:
     for _ in range(40):
         without_reset.step(np.zeros(2), A, B, reference=[2.0])
     np.testing.assert_array_equal(after_reset.planned_input, fresh.planned_input)
+    np.testing.assert_array_equal(after_reset.predicted_state, fresh.predicted_state)
     assert after_reset.iterations == fresh.iterations
-    assert not np.array_equal(
-        without_reset.step(x0, A, b1, reference=[0.5]).planned_input, fresh.planned_input
+    assert after_reset.exact == fresh.exact == active_set
+    history = without_reset.step(x0, A, b1, reference=[0.5])
+    if active_set:  # the warm start skips OSQP: another path to the same optimum
+        assert fresh.iterations > fresh.active_set_iterations  # cold: OSQP, then refined
+        assert history.iterations == history.active_set_iterations
+        np.testing.assert_allclose(history.planned_input, fresh.planned_input, atol=1e-9)
+    else:
+        assert not np.array_equal(history.planned_input, fresh.planned_input)
+
+
+# the active-set method refines OSQP's solution of a cold start: loose OSQP tolerances suffice
+LOOSE = {"eps_abs": 1e-4, "eps_rel": 1e-4}
+
+
+def _tight(cfg: MpcConfig) -> MpcConfig:
+    """``cfg`` solved by OSQP alone to 1e-10 with polishing (a reference)."""
+    return dataclasses.replace(
+        cfg, active_set=False, eps_abs=1e-10, eps_rel=1e-10, max_iter=200000, polish=True
     )
+
+
+def _constrained_steps(mpc: LtvMpc, steps: int, shadow: LtvMpc | None = None) -> tuple:
+    """A set-point run with saturated inputs, the soft bound active and a set-point step.
+
+    Returns the results of ``mpc`` (which drives the loop) and of ``shadow`` (the same QPs).
+    """
+    results, shadowed = [], []
+    x = np.zeros(2)
+    u_prev = np.zeros(1)
+    for k in range(steps):
+        ref = 1.0 if k < steps // 2 else 0.2
+        res = mpc.step(x, A, B, reference=[ref], previous_input=u_prev)
+        results.append(res)
+        if shadow is not None:
+            shadowed.append(shadow.step(x, A, B, reference=[ref], previous_input=u_prev))
+        x = A @ x + B @ res.first_move
+        u_prev = res.first_move
+    return results, shadowed
+
+
+def _slsqp_plan(mpc: LtvMpc) -> np.ndarray:
+    """The planned input blocks of ``mpc``'s last sparse QP, solved by SciPy's SLSQP."""
+    p, q, a, lo, hi = mpc.qp_data()
+    p_full = (p + p.T - sp.diags(p.diagonal())).toarray()
+    a_dense = a.toarray()
+    eq = lo == hi
+    low = ~eq & np.isfinite(lo)
+    high = ~eq & np.isfinite(hi)
+    constraints = [
+        {"type": "eq", "fun": lambda z: a_dense[eq] @ z - lo[eq], "jac": lambda z: a_dense[eq]},
+        {
+            "type": "ineq",
+            "fun": lambda z: np.concatenate(
+                (a_dense[low] @ z - lo[low], hi[high] - a_dense[high] @ z)
+            ),
+            "jac": lambda z: np.vstack((a_dense[low], -a_dense[high])),
+        },
+    ]
+    sol = minimize(
+        lambda z: 0.5 * z @ p_full @ z + q @ z,
+        np.zeros(q.size),
+        jac=lambda z: p_full @ z + q,
+        constraints=constraints,
+        method="SLSQP",
+        options={"ftol": 1e-14, "maxiter": 1000},
+    )
+    cfg = mpc.config
+    n_uv = cfg.control_horizon * cfg.n_inputs
+    start = mpc.first_move_index.start
+    return sol.x[start : start + n_uv] * np.tile(cfg.input_scale, cfg.control_horizon)
+
+
+def test_active_set_solution_is_the_exact_optimum_and_skips_osqp_when_warm() -> None:
+    cfg = _config(soft_output_max=0.9, soft_weight_linear=10.0, input_rate_max=0.3, **LOOSE)
+    mpc = LtvMpc(cfg)
+    results, reference = _constrained_steps(mpc, 40, shadow=LtvMpc(_tight(cfg)))
+    assert all(r.exact and not r.fallback for r in results)
+    warm = [r for r in results[1:] if r.iterations == r.active_set_iterations]
+    assert len(warm) == len(results) - 1  # OSQP only on the cold first step
+    assert any(r.active_set_iterations > 1 for r in results)  # the active set changed
+    assert any(np.any(np.abs(r.planned_input) >= 1.0 - 1e-12) for r in results)  # saturated
+    for res, ref in zip(results, reference, strict=True):  # the same QPs, tight OSQP
+        assert not ref.fallback
+        np.testing.assert_allclose(res.planned_input, ref.planned_input, atol=1e-6)
+        assert res.cost == pytest.approx(ref.cost, rel=1e-8, abs=1e-10)
+
+
+def test_constant_and_per_stage_models_condense_alike() -> None:
+    """The doubling of a constant model and the stage recursion give the same plan."""
+    cfg = _config(input_rate_max=0.5, soft_output_max=0.8, **LOOSE)
+    w = np.array([0.001, -0.002])
+    x0 = np.array([0.1, 0.3])
+    lti = LtvMpc(cfg).step(x0, A, B, reference=[1.0], affine=w)
+    ltv = LtvMpc(cfg).step(
+        x0,
+        np.repeat(A[None], 30, axis=0),
+        np.repeat(B[None], 30, axis=0),
+        reference=[1.0],
+        affine=np.repeat(w[None], 30, axis=0),
+    )
+    assert lti.exact and ltv.exact
+    np.testing.assert_allclose(lti.planned_input, ltv.planned_input, atol=1e-10)
+    np.testing.assert_allclose(lti.predicted_state, ltv.predicted_state, atol=1e-10)
+    sim = LtvMpc(cfg).simulate(x0, A, B, lti.planned_input, affine=w)
+    np.testing.assert_allclose(lti.predicted_state, sim, atol=1e-10)
+
+
+def test_time_varying_model_with_rate_bounds_matches_a_tight_reference() -> None:
+    cfg = _config(input_rate_max=0.2, input_rate_min=-0.2, soft_output_max=0.7, **LOOSE)
+    a_stages = np.array([A * (1.0 - 0.002 * k) for k in range(30)])
+    b_stages = np.array([B * (1.0 + 0.01 * k) for k in range(30)])
+    x0 = np.array([0.0, 0.4])
+    mpc = LtvMpc(cfg)
+    res = mpc.step(x0, a_stages, b_stages, reference=[1.0], previous_input=[0.1])
+    assert res.exact  # (OSQP alone does not reach 1e-8 on this QP in 200000 iterations)
+    np.testing.assert_allclose(res.planned_input[:10, 0], _slsqp_plan(mpc), atol=1e-7)
+    assert np.all(np.abs(np.diff(res.planned_input[:10, 0], prepend=0.1)) <= 0.2 + 1e-9)
+    sim = LtvMpc(cfg).simulate(x0, a_stages, b_stages, res.planned_input)
+    np.testing.assert_allclose(res.predicted_state, sim, atol=1e-10)
+
+
+def test_a_failed_active_set_attempt_falls_back_to_osqp() -> None:
+    """With one active-set iteration allowed, changes of the active set go through OSQP."""
+    exact_cfg = _config(soft_output_max=0.9, soft_weight_linear=10.0, **LOOSE)
+    results, reference = _constrained_steps(
+        LtvMpc(dataclasses.replace(exact_cfg, active_set_max_iter=1)), 60, shadow=LtvMpc(exact_cfg)
+    )
+    assert not any(r.fallback for r in results)
+    osqp_steps = [r for r in results if r.iterations > r.active_set_iterations]
+    assert len(osqp_steps) > 1  # not only the cold start
+    assert not all(r.exact for r in osqp_steps)  # some stayed OSQP's (eps 1e-4) solutions
+    for res, ref in zip(results, reference, strict=True):  # OSQP's accuracy at eps 1e-4
+        assert ref.exact
+        assert res.cost == pytest.approx(ref.cost, rel=1e-2)
+        np.testing.assert_allclose(res.first_move, ref.first_move, atol=0.05)
+
+
+def test_condensed_qp_has_the_same_optimum_as_the_sparse_qp() -> None:
+    mpc = LtvMpc(_config(soft_output_max=0.9, soft_weight_linear=10.0))
+    res = mpc.step(np.array([0.0, 0.5]), A, B, reference=[1.0])
+    hessian, gradient, rows, lower, upper = mpc.condensed_qp_data()
+    sol, _ = ActiveSetQp(hessian, rows).solve(gradient, lower, upper, max_iter=100)
+    assert sol is not None
+    assert sol.v[0] * mpc.config.input_scale[0] == pytest.approx(res.first_move[0], abs=1e-12)
+    assert LtvMpc(_config(active_set=False)).condensed_qp_data() is None
+
+
+def test_active_set_qp_small_problems() -> None:
+    # min (v0 - 2)^2 + (v1 - 2)^2 s.t. v0 + v1 <= 1, v0 <= 0.2, v1 >= 0:
+    # optimum (0.2, 0.8) with multipliers 2.4 and 1.2 on the first two rows
+    hessian = 2.0 * np.eye(2)
+    gradient = np.array([-4.0, -4.0])
+    rows = np.array([[1.0, 1.0], [1.0, 0.0], [0.0, 1.0]])
+    lower = np.array([-np.inf, -np.inf, 0.0])
+    upper = np.array([1.0, 0.2, np.inf])
+    qp = ActiveSetQp(hessian, rows)
+    for guess in (None, np.array([0, 0, -1], np.int8), np.array([1, 1, -1], np.int8)):
+        sol, _ = qp.solve(gradient, lower, upper, guess, max_iter=20)
+        assert sol is not None
+        np.testing.assert_allclose(sol.v, [0.2, 0.8], atol=1e-12)
+        np.testing.assert_array_equal(sol.side, [1, 1, 0])
+        np.testing.assert_allclose(sol.multipliers, [2.4, 1.2, 0.0], atol=1e-12)
+    # v0 + v1 <= 1 with v0 >= 2 and v1 >= 0 is infeasible
+    sol, _ = qp.solve(gradient, np.array([-np.inf, 2.0, 0.0]), np.full(3, np.inf), max_iter=20)
+    assert sol is not None  # without the upper row it is feasible ...
+    sol, _ = qp.solve(gradient, np.array([-np.inf, 2.0, 0.0]), upper * [1, np.inf, 1], max_iter=20)
+    assert sol is None  # ... with it not
+    sol, _ = qp.solve(gradient, lower, upper, max_iter=1)  # too few iterations
+    assert sol is None
+    assert not ActiveSetQp(np.diag([1.0, 0.0]), rows).ok  # not positive definite
