@@ -34,10 +34,11 @@ CLOCK = QoSProfile(
     history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE
 )
 #: lock-step acks: transient local, so the machine also gets the acks participants sent
-#: when they came up (before discovery matched them)
+#: when they came up (before discovery matched them); deep, because a recorder in another
+#: process must not lose acks the writer's history overwrites
 LOCKSTEP = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
-    depth=20,
+    depth=200,
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.TRANSIENT_LOCAL,
 )
