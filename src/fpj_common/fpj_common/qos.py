@@ -10,13 +10,15 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 from fpj_common import topics
 
-#: sensor blocks (force/torque, tool temperature, axis state): deep enough for 10 s at 50 Hz
+#: sensor blocks (force/torque, tool temperature, axis state): a reliable KEEP_LAST writer drops
+#: its oldest sample once its history is full, so the depth is what a subscriber may lag behind
+#: (a recorder in its own process at 6x real time: 2000 = 40 s sim, 6 s wall at 50 Hz)
 SENSOR = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST, depth=500, reliability=ReliabilityPolicy.RELIABLE
+    history=HistoryPolicy.KEEP_LAST, depth=2000, reliability=ReliabilityPolicy.RELIABLE
 )
-#: commands to the machine
+#: commands to the machine (deep for the same reason: the recorder records them)
 COMMAND = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST, depth=50, reliability=ReliabilityPolicy.RELIABLE
+    history=HistoryPolicy.KEEP_LAST, depth=2000, reliability=ReliabilityPolicy.RELIABLE
 )
 #: weld status and events: late joiners get the last ones
 STATUS = QoSProfile(
@@ -27,7 +29,7 @@ STATUS = QoSProfile(
 )
 #: controller diagnostics, thermal estimates, set-points
 DIAGNOSTICS = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST, depth=200, reliability=ReliabilityPolicy.RELIABLE
+    history=HistoryPolicy.KEEP_LAST, depth=2000, reliability=ReliabilityPolicy.RELIABLE
 )
 #: /clock as published by the machine (readable by reliable and best-effort subscribers)
 CLOCK = QoSProfile(
@@ -38,7 +40,7 @@ CLOCK = QoSProfile(
 #: process must not lose acks the writer's history overwrites
 LOCKSTEP = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
-    depth=200,
+    depth=2000,
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.TRANSIENT_LOCAL,
 )
