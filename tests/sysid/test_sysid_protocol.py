@@ -211,17 +211,21 @@ def test_protocol_is_deterministic_for_a_seed(
         tmp_path, noise_scale=1.0, seed=SEED, domain_id=DOMAIN_REPEAT, only=["PS10"], report=None
     )
     a, b = noisy_series[-1], _series(again)
-    for times, values in (
-        ("tool_temperature_t_s", "tool_temperature_c"),
-        ("axial_force_t_s", "torque_nm"),
-        ("axial_force_t_s", "axial_force_n"),
-        ("axis_t_s", "spindle_speed_rpm"),
+    # the recorder's 0.1 s pre-roll may hold one idle tick before the weld in the full run
+    # (after PS9) and none when PS10 runs first: align the samples at the weld's end
+    for times, values, one_tick in (
+        ("tool_temperature_t_s", "tool_temperature_c", 6),
+        ("axial_force_t_s", "torque_nm", 20),
+        ("axial_force_t_s", "axial_force_n", 20),
+        ("axis_t_s", "spindle_speed_rpm", 1),
     ):
         ta, tb = getattr(a, times), getattr(b, times)
-        assert ta.shape == tb.shape, values
+        assert abs(ta.size - tb.size) <= one_tick, values
+        n = min(ta.size, tb.size)
         # the weld starts at another absolute sim time: compare relative times
-        np.testing.assert_allclose(ta - ta[0], tb - tb[0], rtol=0, atol=1e-9)
-        np.testing.assert_allclose(getattr(a, values), getattr(b, values), rtol=1e-9, atol=1e-8)
+        np.testing.assert_allclose(ta[-n:] - ta[-1], tb[-n:] - tb[-1], rtol=0, atol=1e-9)
+        va, vb = getattr(a, values)[-n:], getattr(b, values)[-n:]
+        np.testing.assert_allclose(va, vb, rtol=1e-9, atol=1e-8)
 
 
 def test_recorded_bags_with_a_bad_window(

@@ -14,6 +14,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from rclpy.serialization import deserialize_message
+from rclpy.time import Time
 from rosbags.interfaces import (
     Qos,
     QosDurability,
@@ -128,6 +129,7 @@ class WeldRecorder(Node):
                     phase=status.phase,
                     job=message_dict(status.job),
                     log_time_ns=now_ns,
+                    stamp_ns=Time.from_msg(status.header.stamp).nanoseconds,
                 )
             self.recording.record(topic, now_ns, data)
             if status is not None and status.phase in (

@@ -287,6 +287,12 @@ def stationary_window(
     """
     config = config or StationaryWindowConfig()
     t_s, x_mm = series.axis_t_s, series.seam_position_mm
+    # the seam position of this weld counts from its feed on: samples before (a pre-roll of
+    # idle ticks that still show the last weld's position) must not open or close the window
+    phase = series.axis_phase
+    feed = np.flatnonzero(phase == PHASE_FEED)
+    if feed.size:
+        t_s, x_mm, phase = t_s[feed[0] :], x_mm[feed[0] :], phase[feed[0] :]
     length = series.seam_length_mm
     if not math.isfinite(length) or length <= config.run_in_mm + config.run_out_mm:
         msg = (
@@ -303,7 +309,7 @@ def stationary_window(
         )
         raise EmptyWindowError(msg)
     end = _first_crossing_s(t_s, x_mm, length - config.run_out_mm)
-    feed_times = t_s[series.axis_phase == PHASE_FEED]
+    feed_times = t_s[phase == PHASE_FEED]
     if end is None:
         end = float(feed_times[-1]) if feed_times.size else float(t_s[-1])
     if end <= start:

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import contextlib
 import math
+import struct
 import time
 from collections import deque
 from collections.abc import Callable, Mapping, Sequence
@@ -32,6 +33,19 @@ from .writer import Storage, WeldBagConfig, WeldBagWriter
 
 PHASE_PLUNGE, PHASE_DONE, PHASE_ABORTED = 1, 4, 5
 PHASE_NAMES = ("IDLE", "PLUNGE", "FEED", "WITHDRAW", "DONE", "ABORTED")
+
+
+def header_stamp_ns(cdr: bytes) -> int | None:
+    """The ``std_msgs/Header`` stamp of a CDR message whose first field is the header, ns.
+
+    Every fpj message but ``WeldJob`` starts with its header: after the 4-byte encapsulation
+    come ``int32 sec`` and ``uint32 nanosec``. ``None`` when the bytes are too short.
+    """
+    if len(cdr) < 12:
+        return None
+    endian = "<" if cdr[1] & 0x01 else ">"
+    sec, nanosec = struct.unpack_from(f"{endian}iI", cdr, 4)
+    return sec * 1_000_000_000 + nanosec
 
 
 def topic_selected(topic: str, include: Sequence[str], exclude: Sequence[str]) -> bool:
@@ -83,6 +97,7 @@ class _Pending:
     log_time_ns: int
     data: bytes
     qos: tuple[Qos, ...]
+    weld_id: str | None = None  # of a WeldStatus message
 
 
 @dataclass
@@ -106,6 +121,7 @@ class WeldRecording:
     _types: dict[str, tuple[str, tuple[Qos, ...]]] = field(default_factory=dict)
     _pre_roll: deque[_Pending] = field(default_factory=deque)
     _last_phase: int = -1
+    _status_weld_id: str | None = None  # the weld of the status about to be recorded
     _closing: tuple[dict[str, Any], float, int] | None = None  # outcome, deadline, log time
 
     def add_topic(self, topic: str, msgtype: str, qos: Sequence[Qos] = ()) -> None:
@@ -119,8 +135,14 @@ class WeldRecording:
         phase: int,
         job: Mapping[str, Any],
         log_time_ns: int,
+        stamp_ns: int | None = None,
     ) -> None:
-        """A WeldStatus arrived (call before :meth:`record` of its bytes)."""
+        """A WeldStatus arrived (call before :meth:`record` of its bytes).
+
+        ``stamp_ns`` is the status' header stamp: of the pre-roll, a new weld's bag takes the
+        messages stamped at or after it (not the idle ticks before the weld).
+        """
+        self._status_weld_id = weld_id
         starting = phase == PHASE_PLUNGE and (
             self.writer is None or self.writer.weld_id != weld_id
         )
@@ -130,7 +152,7 @@ class WeldRecording:
         if starting:
             if self.writer is not None:
                 self.close({"phase": "INTERRUPTED", "message": f"weld {weld_id} started"})
-            self._open(weld_id, job, log_time_ns)
+            self._open(weld_id, job, log_time_ns, stamp_ns)
         elif self.writer is not None and job:
             self.writer.set_job(job)
         self._last_phase = phase
@@ -141,7 +163,8 @@ class WeldRecording:
         if not msgtype:
             self._report(f"message on unannounced topic {topic} dropped")
             return
-        item = _Pending(topic, msgtype, log_time_ns, data, qos)
+        weld_id, self._status_weld_id = self._status_weld_id, None
+        item = _Pending(topic, msgtype, log_time_ns, data, qos, weld_id)
         if self.writer is None or (self._closing is not None and log_time_ns > self._closing[2]):
             self._keep_pre_roll(item)
             return
@@ -183,7 +206,9 @@ class WeldRecording:
         return path
 
     # -- internals -----------------------------------------------------------------------
-    def _open(self, weld_id: str, job: Mapping[str, Any], log_time_ns: int) -> None:
+    def _open(
+        self, weld_id: str, job: Mapping[str, Any], log_time_ns: int, stamp_ns: int | None
+    ) -> None:
         writer = WeldBagWriter(
             self.config.bag_config(), weld_id=weld_id, job=job, started=datetime.now(UTC)
         )
@@ -196,7 +221,13 @@ class WeldRecording:
         self.writer = writer
         self.recorded = {}
         horizon = log_time_ns - round(self.config.pre_roll_s * 1e9)
-        pending = [p for p in self._pre_roll if p.log_time_ns >= horizon]
+        pending = [
+            p
+            for p in self._pre_roll
+            if p.log_time_ns >= horizon
+            and (stamp_ns is None or (header_stamp_ns(p.data) or stamp_ns) >= stamp_ns)
+            and p.weld_id in (None, weld_id)  # not the last weld's final status
+        ]
         self._pre_roll.clear()
         for item in pending:
             self._write(item)
