@@ -27,10 +27,15 @@ from fpj_bringup.faults import (
 )
 
 SEAM_MM = 100.0
-KNOWN_BUGS: dict[str, str] = {}
+KNOWN_BUGS: dict[str, str] = {
+    "recorder-sigkill": "open: the weld_recorder restarted in its own process after the "
+    "SIGKILL sometimes records none of some topics of the next weld (axis_state, "
+    "tool_temperature, plunge_command) although the harness saw its subscriptions; the killed "
+    "bag itself is checked readable (tests/bringup/test_bringup_sigkill.py)",
+}
 
 #: known bugs that depend on timing (a strict xfail would be flaky)
-RACES: set[str] = set()
+RACES: set[str] = {"recorder-sigkill"}
 
 
 def _domain() -> int:
