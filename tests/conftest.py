@@ -15,6 +15,8 @@ from typing import Any
 
 import pytest
 
+from fpj_common.dds import use_fpj_dds_profiles
+
 REPO_ROOT = Path(__file__).resolve().parents[1]
 
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
@@ -23,6 +25,8 @@ if "FPJ_TEST_DOMAIN_ID" not in os.environ:
     # one domain per test run (1..100), inherited by the subprocesses a test starts
     os.environ["FPJ_TEST_DOMAIN_ID"] = str(1 + os.getpid() % 100)
 os.environ["ROS_DOMAIN_ID"] = os.environ["FPJ_TEST_DOMAIN_ID"]
+# the fpj Fast DDS profile (3 s lease), as every fpj process loads it, before any participant
+use_fpj_dds_profiles()
 
 
 @pytest.fixture

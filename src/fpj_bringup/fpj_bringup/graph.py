@@ -27,6 +27,7 @@ from rclpy.task import Future
 from fpj_bringup.errors import GraphError
 from fpj_bringup.weld_recorder_node import WeldRecorder
 from fpj_common import topics
+from fpj_common.dds import use_fpj_dds_profiles
 from fpj_control.force_mpc_node import ForceMpcNode
 from fpj_control.temperature_mpc_node import TemperatureMpcNode
 from fpj_interfaces.msg import WeldStatus
@@ -134,6 +135,7 @@ class InProcessGraph:
         """Create the context and the nodes (nothing runs until :meth:`run_weld`)."""
         self.options = options
         self.context = Context()
+        use_fpj_dds_profiles()
         rclpy.init(
             args=["--ros-args", "--log-level", options.log_level],
             context=self.context,
