@@ -27,15 +27,11 @@ from fpj_bringup.faults import (
 )
 
 SEAM_MM = 100.0
-KNOWN_BUGS: dict[str, str] = {
-    "recorder-sigkill": "open: the weld_recorder restarted in its own process after the "
-    "SIGKILL sometimes records none of some topics of the next weld (axis_state, "
-    "tool_temperature, plunge_command) although the harness saw its subscriptions; the killed "
-    "bag itself is checked readable (tests/bringup/test_bringup_sigkill.py)",
-}
+#: cases that show a known, unfixed bug: name -> the bug (none open)
+KNOWN_BUGS: dict[str, str] = {}
 
 #: known bugs that depend on timing (a strict xfail would be flaky)
-RACES: set[str] = {"recorder-sigkill"}
+RACES: set[str] = set()
 
 
 def _domain() -> int:

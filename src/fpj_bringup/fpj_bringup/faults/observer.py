@@ -156,6 +156,14 @@ class FaultAgent:
             found |= subs - stale
         return found
 
+    def endpoints_in_graph(self, gids: set[bytes]) -> bool:
+        """Whether any of the subscription endpoints ``gids`` is still in the ROS graph."""
+        return any(
+            bytes(s.endpoint_gid) in gids
+            for topic in TOPIC_TYPES
+            for s in self.node.get_subscriptions_info_by_topic(topic)
+        )
+
 
 class ExceptionHooks:
     """Collects exceptions of other threads and unraisable ones while active."""

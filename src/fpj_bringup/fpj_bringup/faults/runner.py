@@ -293,6 +293,25 @@ class CaseRunner:
         self.result.details.append(f"recorder SIGKILLed at {record.killed_at_s:.2f} s")
 
     def _do_restart_recorder(self, action: Action) -> None:
+        """Restart the recorder once the killed one has left the graph.
+
+        While a killed reader is still matched (until its participant's lease expires, 3 s
+        with the fpj DDS profile), a reader of a new process may receive nothing from the same
+        writers (``fpj_common.dds``), so the restart waits for the lease, as an operator's
+        restart procedure must.
+        """
+        from fpj_common.dds import LEASE_DURATION_S
+
+        killed, t0 = self._recorder_endpoints, time.monotonic()
+        timeout_s = 2 * LEASE_DURATION_S + 2.0
+        if not self.graph.spin_until(lambda: not self.agent.endpoints_in_graph(killed), timeout_s):
+            self.result.failures.append(
+                f"the killed recorder was still in the graph {timeout_s:g} s later "
+                "(is the fpj DDS profile, FASTRTPS_DEFAULT_PROFILES_FILE, in effect?)"
+            )
+        self.result.details.append(
+            f"killed recorder left the graph after {time.monotonic() - t0:.1f} s; restarted"
+        )
         self._recorder.start()
         self._wait_recorder_ready()
 
