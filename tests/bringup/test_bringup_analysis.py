@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -11,6 +12,7 @@ import pytest
 from fpj_bringup.bag.analysis import (
     StationaryWindowConfig,
     load_weld_series,
+    revolution_average,
     stationary_window,
     weld_report,
 )
@@ -132,6 +134,23 @@ def test_truncated_bag_analysed_as_far_as_flushed(weld: SyntheticWeld, tmp_path:
     report = weld_report(series)
     assert report.tool_temperature_c.count > 0
     assert not report.complete
+
+
+def test_revolution_average_skips_non_finite_samples() -> None:
+    # 600 1/min: one revolution = 0.1 s = 100 samples at 1 kHz; run-out +-50 N around 2000 N
+    t = np.arange(2000) * 1e-3
+    v = 2000.0 + 50.0 * np.sin(2.0 * math.pi * 10.0 * t)
+    series = SimpleNamespace(axis_t_s=np.array([0.0, 2.0]), spindle_speed_rpm=np.full(2, 600.0))
+    clean = revolution_average(t, v, series)  # type: ignore[arg-type]
+    faulty = v.copy()
+    faulty[[500, 501, 1200]] = [math.inf, -math.inf, math.nan]  # a sensor fault
+    got = revolution_average(t, faulty, series)  # type: ignore[arg-type]
+    inner = slice(100, 1900)
+    np.testing.assert_allclose(clean[inner], 2000.0, atol=1.0)
+    assert np.all(np.isfinite(got)), "one bad sample must not poison the rest of the weld"
+    np.testing.assert_allclose(got[inner], 2000.0, atol=4.0)
+    nothing = revolution_average(t, np.full(t.size, math.nan), series)  # type: ignore[arg-type]
+    assert np.all(np.isnan(nothing))
 
 
 def test_bin_mean_and_hold() -> None:

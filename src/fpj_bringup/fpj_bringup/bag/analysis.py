@@ -324,14 +324,18 @@ def revolution_average(
     """Centred moving average of ``values`` over one spindle revolution at each sample.
 
     The spindle run-out is periodic in one revolution (n/60), so the average removes it and
-    leaves what the controller does at lower frequencies.
+    leaves what the controller does at lower frequencies. Non-finite samples (a sensor fault)
+    are left out of every window; a window without a finite sample is NaN.
     """
     speed = np.interp(t_s, series.axis_t_s, series.spindle_speed_rpm)
     period_s = 60.0 / np.maximum(speed, 1.0)
-    csum = np.concatenate(([0.0], np.cumsum(values)))
+    finite = np.isfinite(values)
+    csum = np.concatenate(([0.0], np.cumsum(np.where(finite, values, 0.0))))
+    count = np.concatenate(([0], np.cumsum(finite)))
     lo = np.searchsorted(t_s, t_s - period_s / 2.0)
     hi = np.searchsorted(t_s, t_s + period_s / 2.0)
-    return (csum[hi] - csum[lo]) / np.maximum(hi - lo, 1)
+    n = count[hi] - count[lo]
+    return np.where(n > 0, (csum[hi] - csum[lo]) / np.maximum(n, 1), math.nan)
 
 
 @dataclass(frozen=True)
