@@ -157,8 +157,12 @@ class RunoutFilter:
         t_latest = self.latest_time_s
         if not math.isfinite(t_latest):
             return math.nan
-        t = np.concatenate(self._t) - t_latest
-        v = np.concatenate(self._v)
+        first = len(self._t)  # the newest blocks that reach back over the window
+        while first > 0 and self._t[first - 1][-1] >= t_latest - window - 1e-9:
+            first -= 1
+        first = max(first - 1, 0)
+        t = np.concatenate([self._t[i] for i in range(first, len(self._t))]) - t_latest
+        v = np.concatenate([self._v[i] for i in range(first, len(self._v))])
         use = np.isfinite(v) & (t >= -window - 1e-9) & (t <= 0.0)
         t, v = t[use], v[use]
         if t.size < 8 or not math.isfinite(speed_rpm):
@@ -403,6 +407,15 @@ class ForceController:
         self._temperature = SampleBuffer(max(1.0, 4.0 * cfg.temperature_stale_after_s))
         self._trend: deque[tuple[float, float]] = deque()
         self._kf: KalmanFilter | None = None
+        # the KF's constant matrices: [z_1, z_2, u[k-1..k-d], d_F]; y = z_1 + z_2 + d_F
+        self._kf_f = np.eye(n)
+        q = np.zeros(n)
+        q[:2] = cfg.force_process_noise_n**2
+        q[-1] = cfg.disturbance_process_noise_n**2
+        self._kf_q = np.diag(q)
+        self._kf_h = np.zeros((1, n))
+        self._kf_h[0, [0, 1, n - 1]] = 1.0
+        self._kf_r = np.array([[cfg.force_noise_n**2]])
         self._last_a: FloatArray | None = None
         self._last_b: FloatArray | None = None
         self._last_command = math.nan
@@ -453,7 +466,8 @@ class ForceController:
             return temp, 0.0
         times = np.array([p[0] for p in self._trend])
         values = np.array([p[1] for p in self._trend])
-        slope = float(np.polyfit(times - times[-1], values, 1)[0])
+        dt = times - times.mean()
+        slope = float(np.dot(dt, values - values.mean()) / np.dot(dt, dt))  # least squares
         return temp, slope
 
     def _check(
@@ -505,23 +519,16 @@ class ForceController:
 
     def _kf_step(self, applied_depth_mm: float, force_n: float) -> None:
         """Time update with the depth applied over the last step, then the force update."""
-        cfg = self.config
         kf = self._kf
         if kf is None or self._last_a is None or self._last_b is None:
             return
         n = self._n_x
-        f = np.eye(n + 1)
+        f = self._kf_f
         f[:n, :n] = self._last_a
         drive = np.zeros(n + 1)
         drive[:n] = self._last_b[:, 0] * applied_depth_mm
-        q = np.zeros(n + 1)
-        q[:2] = cfg.force_process_noise_n**2
-        q[-1] = cfg.disturbance_process_noise_n**2
-        kf.predict(f, drive, np.diag(q))
-        h = np.zeros((1, n + 1))
-        h[0, :2] = 1.0
-        h[0, -1] = 1.0
-        kf.update([force_n], h, [[cfg.force_noise_n**2]])
+        kf.predict(f, drive, self._kf_q)
+        kf.update([force_n], self._kf_h, self._kf_r)
 
     def _stage_gains(self, temperature_c: float, slope_c_s: float) -> FloatArray:
         cfg = self.config
