@@ -10,7 +10,12 @@ and weld status and runs one controller step per tick of its sim-time timer:
 * the set-point is the topic's (latest finite value of this weld), else the job's, else the
   parameter;
 * every step publishes ``MpcDiagnostics`` after the command (if any) and then acks the step
-  for the lock-step protocol, active or not.
+  for the lock-step protocol, active or not;
+* a node with a ``tick_s`` parameter (the force MPC) wakes every machine tick and acks it, and
+  steps every ``step_s`` (a whole number of ticks). The machine then never runs two ticks
+  ahead of it, so no subscription holds more than one tick of messages when the node steps:
+  a lock-step run stays bit-identical whatever order the executor takes them in (rclpy's
+  SingleThreadedExecutor takes one message per subscription per wait, timers first).
 
 A subclass sets :attr:`MpcNode.spec` (names, topics, messages, the sensor fields) and
 implements :meth:`MpcNode.control` (step the controller, publish the command, return the
@@ -37,6 +42,7 @@ from fpj_common.stamps import from_seconds, to_seconds
 from fpj_control.conversions import diagnostics_msg, sample_block
 from fpj_control.core.controller_common import ControllerStepResult
 from fpj_control.core.filters import SampleBlock
+from fpj_control.errors import ControlError
 from fpj_interfaces.msg import AxisState, MpcDiagnostics, Setpoint, WeldStatus
 
 C = TypeVar("C")
@@ -49,6 +55,7 @@ class NodeSettings(Generic[C]):
 
     controller: C
     setpoint: float
+    wake_s: float
 
 
 @dataclasses.dataclass(frozen=True)
@@ -105,7 +112,13 @@ def node_settings(spec: MpcNodeSpec, values: dict[str, Any]) -> NodeSettings[Any
     fields = {f.name for f in dataclasses.fields(spec.config_type)}
     kwargs = {p.name: values[p.name] for p in spec.params if p.name in fields}
     config = spec.config_type(model=spec.load_model(values), **kwargs)
-    return NodeSettings(config, float(values[spec.setpoint]))
+    step_s = float(config.step_s)
+    wake_s = float(values.get("tick_s", step_s))
+    ticks = step_s / wake_s
+    if abs(ticks - round(ticks)) > 1e-9 or round(ticks) < 1:
+        msg = f"step_s {step_s:g} s must be a whole multiple of tick_s {wake_s:g} s"
+        raise ControlError(msg)
+    return NodeSettings(config, float(values[spec.setpoint]), wake_s)
 
 
 def share_config_file(path: str, filename: str, source_file: Path) -> Path:
@@ -140,7 +153,7 @@ class MpcNode(Node):
             self.destroy_node()
             raise
         self.controller = spec.controller_type(self.settings.controller)
-        self.lockstep = LockstepParticipant(self, step_s=self.settings.controller.step_s)
+        self.lockstep = LockstepParticipant(self, step_s=self.settings.wake_s)
         self.status: WeldStatus | None = None
         self.axis: AxisState | None = None
         self.topic_setpoint = NAN
@@ -158,16 +171,16 @@ class MpcNode(Node):
         self.create_subscription(AxisState, topics.AXIS_STATE, self._on_axis, qos.SENSOR)
         self.create_subscription(WeldStatus, topics.WELD_STATUS, self._on_status, qos.STATUS)
         self.create_subscription(Setpoint, spec.setpoint_topic, self._on_setpoint, qos.COMMAND)
-        self.timer = self.create_timer(self.settings.controller.step_s, self._step)
+        self.timer = self.create_timer(self.settings.wake_s, self._step)
 
     def _apply(self, settings: NodeSettings[Any]) -> None:
-        step_changed = settings.controller.step_s != self.settings.controller.step_s
+        wake_changed = settings.wake_s != self.settings.wake_s
         self.settings = settings
         self.controller = self.spec.controller_type(settings.controller)
         self.active = False  # the next active step starts bumplessly
-        if step_changed:
+        if wake_changed:
             self.destroy_timer(self.timer)
-            self.timer = self.create_timer(settings.controller.step_s, self._step)
+            self.timer = self.create_timer(settings.wake_s, self._step)
 
     def _sample_callback(self, sample: SampleInput) -> Callable[[Any], None]:
         def take(msg: Any) -> None:
@@ -241,8 +254,12 @@ class MpcNode(Node):
 
     def _step(self) -> None:
         spec, status = self.spec, self.status
-        step = self.settings.controller.step_s
-        t = round(self.get_clock().now().nanoseconds * 1e-9 / step) * step
+        step, wake = self.settings.controller.step_s, self.settings.wake_s
+        ticks = round(self.get_clock().now().nanoseconds * 1e-9 / wake)
+        t = ticks * wake
+        if ticks % round(step / wake):  # a tick between two steps: ack it, keep the samples
+            self.lockstep.ack(t, t + wake)
+            return
         blocks, self._blocks = self._blocks, {s.key: [] for s in spec.samples}
         setpoint = self.setpoint()
         diag = {"controller": spec.controller, "step_time_s": t, "step_s": step}
@@ -260,4 +277,4 @@ class MpcNode(Node):
             fields = {"active": True, "fallback": res.fallback, "reason": res.reason}
             fields.update(mpc=res.mpc, **own)
         self.pub_diag.publish(diagnostics_msg(**diag, **fields))
-        self.lockstep.ack(t, t + step)
+        self.lockstep.ack(t, t + wake)
