@@ -18,7 +18,13 @@ from dataclasses import dataclass, replace
 from fpj_control.core.force_controller import ForceController, ForceControllerConfig, RunoutFilter
 from fpj_control.core.force_model import discretize_force_model, force_matrices, steady_state
 from fpj_control.core.temperature_controller import TemperatureController
-from fpj_control.identify_force import machine_blocks, mpc_force_law, run_weld, weld_kpis
+from fpj_control.identify_force import (
+    machine_blocks,
+    mpc_force_law,
+    run_weld,
+    steps_per_tick,
+    weld_kpis,
+)
 from fpj_sim.core.jobs import WeldJobSpec
 from fpj_sim.core.machine import MachineSim, TickOutput
 
@@ -43,16 +49,21 @@ class Baseline:
         self.filter = RunoutFilter(min_window_s=0.05, max_window_s=0.5)
         self.step = CFG.depth_rate_max_mm_s * CFG.step_s
         self.active = False
+        self.ticks_active = 0
         self.model = discretize_force_model(MODEL, step_s=CFG.step_s)
         self.undelayed = discretize_force_model(replace(MODEL, dead_time_s=0.0), step_s=CFG.step_s)
 
     def __call__(self, out: TickOutput, machine: MachineSim) -> float | None:
-        """The depth command after tick ``out`` (``None`` while force control is off)."""
+        """The depth command after tick ``out`` (``None``: off, or no step at this tick)."""
         force, _, _ = machine_blocks(out)
         self.filter.add(force)
         self.filter.add_speed(out.time_s, out.axis.spindle_speed_rpm)
         if not machine.force_control_active:
             self.active = False
+            self.ticks_active = 0
+            return None
+        self.ticks_active += 1  # steps every CFG.step_s, as the MPC does
+        if (self.ticks_active - 1) % steps_per_tick(CFG.step_s, machine.config.tick_s):
             return None
         depth = out.axis.plunge_depth_mm
         measured = self.filter.level(out.axis.spindle_speed_rpm)

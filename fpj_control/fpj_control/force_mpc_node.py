@@ -1,7 +1,7 @@
 """``force_mpc``: the plunge-depth force MPC, coupled to T_F (docs/force_control.md).
 
 Thin node around :class:`~fpj_control.core.force_controller.ForceController` on the shared
-plumbing of :class:`~fpj_control.mpc_node.MpcNode`. Every step of its sim-time timer (0.02 s)
+plumbing of :class:`~fpj_control.mpc_node.MpcNode`. Every step of its sim-time timer (0.05 s)
 it publishes ``MpcDiagnostics`` and, while ``WeldStatus.force_control_active``, a
 ``PlungeCommand``, then acks the step for the lock-step protocol (docs/design.md). Set-point:
 the force Setpoint topic (latest finite value of this weld) over the job's
@@ -40,9 +40,18 @@ PARAMS = (
         min=500.0,
         max=5000.0,
     ),
-    ParamSpec("step_s", 0.02, "controller step dt, s", min=0.005, max=0.2),
-    ParamSpec("prediction_horizon", 30, "n_p >= 1 steps", min=1, max=500),
-    ParamSpec("control_horizon", 6, "n_c, 1 <= n_c <= n_p", min=1, max=500),
+    ParamSpec(
+        "step_s", 0.05, "controller step dt, s (a whole number of ticks)", min=0.005, max=0.2
+    ),
+    ParamSpec(
+        "tick_s",
+        0.05,
+        "machine tick, s: acked every tick in lock-step (keeps runs bit-identical)",
+        min=0.001,
+        max=0.2,
+    ),
+    ParamSpec("prediction_horizon", 12, "n_p >= 1 steps", min=1, max=500),
+    ParamSpec("control_horizon", 3, "n_c, 1 <= n_c <= n_p", min=1, max=500),
     ParamSpec("depth_min_mm", -1.0, "lowest depth command, mm", min=DEPTH_MIN, max=DEPTH_MAX),
     ParamSpec("depth_max_mm", 1.2, "deepest depth command, mm", min=DEPTH_MIN, max=DEPTH_MAX),
     ParamSpec("depth_rate_max_mm_s", 1.0, "|dE_t/dt| limit, mm/s", min=0.001, max=MAX_RATE),

@@ -45,8 +45,9 @@ from fpj_sim.core.scripted import ScriptedController, advance_until
 
 FloatArray = NDArray[np.float64]
 
-#: controller step = machine tick, s (docs/design.md, "Rates")
-STEP_S = 0.02
+#: the step tests' machine tick, s: finer than the graph's 0.05 s, so the dead time is
+#: resolved to 20 ms and 375 and 600 1/min both span whole ticks per revolution
+IDENTIFICATION_TICK_S = 0.02
 
 
 class ForceIdentificationError(ControlError):
@@ -110,7 +111,7 @@ def run_step_test(
 
     The depth is held at the feed-start depth for ``settle_s`` before the first step.
     """
-    machine = MachineSim(config)
+    machine = MachineSim(config or MachineConfig(tick_s=IDENTIFICATION_TICK_S))
     job = WeldJobSpec(
         material=material,
         feed_rate_mm_min=feed_rate_mm_min,
@@ -367,14 +368,32 @@ class WeldTrace:
     final_phase: Phase
 
 
-def mpc_force_law(controller: ForceController, *, setpoint_n: float | None = None) -> ForceLaw:
+def steps_per_tick(step_s: float, tick_s: float) -> int:
+    """Machine ticks per controller step (a controller steps on whole ticks)."""
+    return max(1, round(step_s / tick_s))
+
+
+def mpc_force_law(
+    controller: ForceController, *, setpoint_n: float | Callable[[float], float] | None = None
+) -> ForceLaw:
     """Wrap a :class:`ForceController` as a :data:`ForceLaw`.
 
-    It steps while force control is active, else observes and resets (so the next
-    activation starts bumplessly).
+    Called every machine tick, it steps every ``config.step_s`` (whole ticks, the first step
+    on the first tick of force control) with all samples since the last step, as the node's
+    sim-time timer does; between steps it sends nothing, so the machine keeps the last
+    command. While force control is off it observes and resets (so the next activation
+    starts bumplessly).
+
+    Args:
+        controller: the force MPC.
+        setpoint_n: F_set, N: a constant, a function of the sim time, or ``None`` for the
+            job's.
     """
+    pending: dict[str, list[SampleBlock]] = {"force": [], "temperature": []}
+    ticks_active = 0
 
     def law(out: TickOutput, machine: MachineSim) -> float | None:
+        nonlocal ticks_active
         force, _, temps = machine_blocks(out)
         if not machine.force_control_active:
             controller.observe(
@@ -384,17 +403,32 @@ def mpc_force_law(controller: ForceController, *, setpoint_n: float | None = Non
                 speed_rpm=out.axis.spindle_speed_rpm,
             )
             controller.reset()
+            ticks_active = 0
+            pending["force"].clear()
+            pending["temperature"].clear()
             return None
-        job = machine.status().job
-        target = setpoint_n if setpoint_n is not None else job.force_setpoint_n
+        pending["force"].append(force)
+        pending["temperature"].extend(temps)
+        every = steps_per_tick(controller.config.step_s, machine.config.tick_s)
+        ticks_active += 1
+        if (ticks_active - 1) % every:
+            return None
+        if setpoint_n is None:
+            target = machine.status().job.force_setpoint_n
+        elif callable(setpoint_n):
+            target = setpoint_n(out.time_s)
+        else:
+            target = setpoint_n
         res = controller.make_step(
             out.time_s,
-            force=force,
-            temperature=temps,
+            force=list(pending["force"]),
+            temperature=list(pending["temperature"]),
             speed_rpm=out.axis.spindle_speed_rpm,
             depth_mm=out.axis.plunge_depth_mm,
             setpoint_n=target,
         )
+        pending["force"].clear()
+        pending["temperature"].clear()
         return res.depth_mm if math.isfinite(res.depth_mm) else None
 
     return law
@@ -410,8 +444,9 @@ def run_weld(
 ) -> WeldTrace:
     """A full weld on the machine core with ``force_law`` and, if given, the temperature MPC.
 
-    ``force_law`` runs every tick, the temperature MPC every ``step_s`` while the machine
-    expects it. Commands computed after a tick act on the next one, as in lock-step mode.
+    ``force_law`` is called every tick (it decides when it steps, see :func:`mpc_force_law`),
+    the temperature MPC every ``step_s`` while the machine expects it. Commands computed
+    after a tick act on the next one, as in lock-step mode.
     """
     machine = MachineSim(config)
     started = machine.start(job)
@@ -420,7 +455,7 @@ def run_weld(
         raise ForceIdentificationError(msg)
     tick = machine.config.tick_s
     temp_every = (
-        max(1, round(temperature_controller.config.step_s / tick)) if temperature_controller else 0
+        steps_per_tick(temperature_controller.config.step_s, tick) if temperature_controller else 0
     )
     rows: dict[str, list] = {k: [] for k in ("t", "ph", "fa", "x", "e", "c", "f", "tc", "n")}
     count = 0

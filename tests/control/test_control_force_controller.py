@@ -27,7 +27,7 @@ from fpj_control.identify_force import (
 )
 from fpj_sim.core.config import MachineConfig
 from fpj_sim.core.jobs import WeldJobSpec
-from fpj_sim.core.machine import MachineSim, TickOutput
+from fpj_sim.core.machine import MachineSim
 from fpj_sim.core.materials import get_preset
 from fpj_sim.core.mechanics import softening_factor
 
@@ -79,10 +79,7 @@ def test_setpoint_step_settles_within_depth_and_rate_limits() -> None:
     config = dataclasses.replace(CFG, temperature_scheduling=True)
     controller = ForceController(config)
 
-    def stepped(out: TickOutput, machine: MachineSim) -> float | None:
-        target = 2000.0 if out.time_s < 12.0 else 2400.0
-        return mpc_force_law(controller, setpoint_n=target)(out, machine)
-
+    stepped = mpc_force_law(controller, setpoint_n=lambda t: 2000.0 if t < 12.0 else 2400.0)
     trace = run_weld(
         WeldJobSpec(material="pehd_6082", seed=3, seam_length_mm=120.0),
         stepped,
@@ -140,10 +137,20 @@ def test_temperature_scheduled_gain_reduces_the_heat_up_transient(material: str)
     assert abs(without.mean_error_n) < 25.0  # offset-free either way
 
 
+STEP_S = CFG.step_s  # the tests step the controller as the node does
+
+
+def _steps_until_stale(limit_s: float) -> int:
+    """Steps of invalid samples after which the newest valid one is older than ``limit_s``."""
+    return math.floor(limit_s / STEP_S + 1e-9) + 1
+
+
 def _steady_inputs(t: float, *, force: float = 2000.0, temperature: float = 240.0):
     return {
-        "force": SampleBlock.of(t - 0.02, 0.001, np.full(20, force)),
-        "temperature": SampleBlock.of(t - 0.02, 1.0 / 220.0, np.full(4, temperature)),
+        "force": SampleBlock.of(t - STEP_S, 0.001, np.full(round(STEP_S * 1000), force)),
+        "temperature": SampleBlock.of(
+            t - STEP_S, 1.0 / 220.0, np.full(round(STEP_S * 220), temperature)
+        ),
         "speed_rpm": 500.0,
         "depth_mm": 0.4,
     }
@@ -151,7 +158,7 @@ def _steady_inputs(t: float, *, force: float = 2000.0, temperature: float = 240.
 
 def test_fallbacks_hold_the_depth_and_resume() -> None:
     controller = ForceController(CFG)
-    t = 0.02
+    t = STEP_S
     res = controller.make_step(t, **_steady_inputs(t), setpoint_n=2100.0)
     assert not res.fallback and res.depth_mm > 0.4
     last = res.depth_mm
@@ -161,29 +168,39 @@ def test_fallbacks_hold_the_depth_and_resume() -> None:
         ("setpoint_n", math.nan, "set-point not finite"),
         ("setpoint_n", -5.0, "not positive"),
     ):
-        t += 0.02
+        t += STEP_S
         inputs = {**_steady_inputs(t), "setpoint_n": 2100.0, name: value}
         res = controller.make_step(t, **inputs)
         assert res.fallback and reason in res.reason, (reason, res.reason)
         assert res.depth_mm == last  # hold the last command
-        t += 0.02
+        t += STEP_S
         res = controller.make_step(t, **_steady_inputs(t), setpoint_n=2100.0)
         assert not res.fallback, res.reason  # resumes with good data
         last = res.depth_mm
     # invalid samples are skipped; when no valid one is newer than the stale limit: hold
     for signal, bad, reason, steps in (
-        ("force", SampleBlock.of(0.0, 0.001, np.full(20, np.nan)), "force stale", 6),
-        ("temperature", SampleBlock.of(0.0, 1 / 220, np.full(4, np.inf)), "temperature stale", 26),
+        (
+            "force",
+            SampleBlock.of(0.0, 0.001, np.full(round(STEP_S * 1000), np.nan)),
+            "force stale",
+            _steps_until_stale(CFG.force_stale_after_s),
+        ),
+        (
+            "temperature",
+            SampleBlock.of(0.0, 1 / 220, np.full(round(STEP_S * 220), np.inf)),
+            "temperature stale",
+            _steps_until_stale(CFG.temperature_stale_after_s),
+        ),
     ):
         for _ in range(steps):
-            t += 0.02
+            t += STEP_S
             inputs = _steady_inputs(t)
-            inputs[signal] = dataclasses.replace(bad, t_first_s=t - 0.02)
+            inputs[signal] = dataclasses.replace(bad, t_first_s=t - STEP_S)
             last = res.depth_mm  # the older valid samples may still be used until stale
             res = controller.make_step(t, **inputs, setpoint_n=2100.0)
         assert res.fallback and reason in res.reason, res.reason
         assert res.depth_mm == last  # hold
-        t += 0.02
+        t += STEP_S
         res = controller.make_step(t, **_steady_inputs(t), setpoint_n=2100.0)
         assert not res.fallback, res.reason
         assert abs(res.depth_mm - last) <= RATE_STEP_MM + 1e-12
@@ -192,20 +209,20 @@ def test_fallbacks_hold_the_depth_and_resume() -> None:
 
 def test_solver_failure_and_no_data_give_safe_moves() -> None:
     failing = ForceController(dataclasses.replace(CFG, max_iter=1))
-    t = 0.02
+    t = STEP_S
     res = failing.make_step(t, **_steady_inputs(t), setpoint_n=2500.0)
     assert res.fallback and "solver status" in res.reason
     assert res.depth_mm == 0.4  # held at the measured depth (no command before)
     blind = ForceController(CFG)
-    res = blind.make_step(0.02, speed_rpm=500.0, depth_mm=math.nan, setpoint_n=2000.0)
+    res = blind.make_step(STEP_S, speed_rpm=500.0, depth_mm=math.nan, setpoint_n=2000.0)
     assert res.fallback and math.isnan(res.depth_mm)  # nothing safe to send: send nothing
 
 
 def test_a_depth_outside_the_range_is_brought_back_inside() -> None:
     controller = ForceController(CFG)
-    inputs = _steady_inputs(0.02)
+    inputs = _steady_inputs(STEP_S)
     inputs["depth_mm"] = 1.5  # deeper than depth_max_mm
-    res = controller.make_step(0.02, **inputs, setpoint_n=2000.0)
+    res = controller.make_step(STEP_S, **inputs, setpoint_n=2000.0)
     assert CFG.depth_min_mm <= res.depth_mm <= CFG.depth_max_mm
 
 
@@ -229,5 +246,6 @@ def test_machine_blocks_convert_a_tick() -> None:
     machine = MachineSim()
     out = machine.advance()
     force, torque, temps = machine_blocks(out)
-    assert force.values.size == 20 and torque.period_s == pytest.approx(0.001)
+    samples = round(machine.config.tick_s * 1000)  # one tick at 1 kHz
+    assert force.values.size == samples and torque.period_s == pytest.approx(0.001)
     assert all(isinstance(b, SampleBlock) for b in temps)

@@ -17,6 +17,12 @@ def _seconds(stamp) -> float:
     return round(stamp.sec + stamp.nanosec * 1e-9, 6)
 
 
+def _default(name: str):
+    from fpj_control.force_mpc_node import PARAMS
+
+    return next(p.default for p in PARAMS if p.name == name)
+
+
 def _make_node(context, **params):
     from rclpy.parameter import Parameter
 
@@ -69,6 +75,7 @@ def test_node_drives_the_machine_core_with_fallbacks_and_setpoints(
     from fpj_sim.core.jobs import WeldJobSpec
     from fpj_sim.core.machine import MachineSim
 
+    step_s, n_p = _default("step_s"), _default("prediction_horizon")
     node = _make_node(ros_context)
     driver = rclpy.create_node("machine_script", context=ros_context)
     executor.add_node(node)
@@ -112,19 +119,23 @@ def test_node_drives_the_machine_core_with_fallbacks_and_setpoints(
         _publish_tick(pub, out, Time, force_ok=force_ok, depth_nan=depth_nan)
         spin(executor, lambda: False, timeout_s=0.002, step_s=0.001)
         pub["clock"].publish(Clock(clock=from_seconds(t)))
-        assert spin(
+        due = abs(t / step_s - round(t / step_s)) < 1e-6  # the node steps on its timer's grid
+        assert not due or spin(
             executor,
             lambda t=t: any(_seconds(a.header.stamp) == round(t, 6) for a in acks[-3:]),
             timeout_s=2.0,
         )
-        spin(executor, lambda: len(cmds) >= acks[-1].commands_sent, timeout_s=1.0)
+        if acks:
+            spin(executor, lambda: len(cmds) >= acks[-1].commands_sent, timeout_s=1.0)
         for cmd in cmds[applied:]:
             machine.command_plunge(cmd.depth_mm)
         applied = len(cmds)
 
     by_time = {_seconds(d.header.stamp): d for d in diags}
     cmd_by_time = {_seconds(c.header.stamp): c for c in cmds}
-    assert len(by_time) >= 340 and set(by_time) <= {_seconds(a.header.stamp) for a in acks}
+    assert len(by_time) >= 0.97 * 7.0 / step_s and set(by_time) <= {
+        _seconds(a.header.stamp) for a in acks
+    }
     assert all(a.participant == "force_mpc" for a in acks)
     assert all(d.controller == "force" for d in diags)
     assert [c.sequence for c in cmds] == list(range(1, len(cmds) + 1))
@@ -136,7 +147,7 @@ def test_node_drives_the_machine_core_with_fallbacks_and_setpoints(
     assert active and all(_seconds(d.header.stamp) in cmd_by_time for d in active)
     depths = np.array([c.depth_mm for c in cmds])
     assert np.all(depths >= -1.0) and np.all(depths <= 1.2)
-    assert np.max(np.abs(np.diff(depths))) <= 1.0 * 0.02 + 1e-12
+    assert np.max(np.abs(np.diff(depths))) <= 1.0 * step_s + 1e-12
 
     def window(lo: float, hi: float) -> list:
         return [d for tk, d in sorted(by_time.items()) if lo <= tk <= hi]
@@ -144,7 +155,7 @@ def test_node_drives_the_machine_core_with_fallbacks_and_setpoints(
     settled = window(4.5, 4.98)
     assert settled and all(d.setpoint == 1800.0 and not d.fallback for d in settled)  # job's
     assert abs(np.mean([d.measurement for d in settled]) - 1800.0) < 30.0
-    assert len(settled[0].predicted_output) == 30 and settled[0].solver_status == "solved"
+    assert len(settled[0].predicted_output) == n_p and settled[0].solver_status == "solved"
     assert all(d.setpoint == 2000.0 for d in window(5.1, 7.0))  # the topic's
     nan_depth = window(5.62, 5.7)
     assert nan_depth and all(d.fallback and "depth not finite" in d.reason for d in nan_depth)
@@ -153,7 +164,7 @@ def test_node_drives_the_machine_core_with_fallbacks_and_setpoints(
     assert stale and all(d.fallback and "force stale" in d.reason for d in stale)
     for d in nan_depth + stale:  # hold: the command equals the previous one
         tk = _seconds(d.header.stamp)
-        assert cmd_by_time[tk].depth_mm == cmd_by_time[round(tk - 0.02, 6)].depth_mm
+        assert cmd_by_time[tk].depth_mm == cmd_by_time[round(tk - step_s, 6)].depth_mm
     assert not any(d.fallback for d in window(6.3, 7.0))
     assert abs(np.mean([d.measurement for d in window(6.6, 7.0)]) - 2000.0) < 40.0
 
@@ -174,7 +185,7 @@ def test_invalid_live_parameter_change_is_rejected(ros_context, executor) -> Non
     ):
         res = node.set_parameters([Parameter(name, value=value)])[0]
         assert not res.successful and match in res.reason, (name, res.reason)
-    assert node.controller.config.control_horizon == 6
+    assert node.controller.config.control_horizon == _default("control_horizon")  # unchanged
     assert node.set_parameters([Parameter("prediction_horizon", value=40)])[0].successful
     assert node.controller.mpc.config.prediction_horizon == 40
 

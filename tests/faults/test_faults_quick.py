@@ -91,13 +91,13 @@ def test_command_violations_checks_limits_rate_and_applied_state() -> None:
         _Msg(1.0, mode=0, speed_rpm=float("nan"), acceleration_rpm_s=0.0),
     ]
     plunge = [_Msg(1.0, depth_mm=0.42), _Msg(1.0, depth_mm=0.5), _Msg(1.0, depth_mm=2.0)]
-    found = command_violations(spindle, plunge, axis)
+    found = command_violations(spindle, plunge, axis, tick_s=0.02)  # rate step 0.04 mm
     assert len(found) == 4
     assert any("acceleration 1500" in f for f in found)
     assert any("speed nan" in f for f in found)
     assert any("plunge step +0.100" in f for f in found)
     assert any("plunge depth 2" in f for f in found)
-    assert command_violations(spindle[:1], plunge[:1], axis) == []
+    assert command_violations(spindle[:1], plunge[:1], axis, tick_s=0.02) == []
 
 
 @pytest.mark.parametrize(

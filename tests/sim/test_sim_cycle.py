@@ -7,11 +7,14 @@ import math
 import numpy as np
 import pytest
 
+from fpj_sim.core.config import MachineConfig
 from fpj_sim.core.jobs import WeldJobSpec, resolve_job
 from fpj_sim.core.machine import CommandOutcome, MachineSim, Phase, SpindleMode
 from fpj_sim.core.scripted import ScriptedController, advance_until, run_until_end
 
 SHORT = WeldJobSpec(seam_length_mm=80.0, feed_rate_mm_min=600.0, seed=1)
+TICK_S = MachineConfig().tick_s  # machine tick, s
+TICKS_PER_S = round(1.0 / TICK_S)
 
 
 @pytest.mark.parametrize(
@@ -109,7 +112,7 @@ def test_flags_at_contact_and_feed_and_status_rate() -> None:
     status = machine.status()
     assert status.contact and status.force_control_active and status.temperature_control_active
     stamps = []
-    for _ in range(50):  # 1 s of feed: 10 periodic statuses
+    for _ in range(TICKS_PER_S):  # 1 s of feed: 10 periodic statuses
         ctrl.command(machine)
         out = machine.advance()
         ctrl.observe(out)
@@ -127,7 +130,7 @@ def test_abort_in_each_phase_retracts_and_stops(phase: Phase) -> None:
     assert machine.abort("operator").accepted
     assert machine.phase == Phase.ABORTED
     assert not machine.force_control_active and not machine.temperature_control_active
-    for _ in range(100):
+    for _ in range(2 * TICKS_PER_S):  # 2 s to retract and stop
         out = machine.advance()
     assert out.axis.plunge_depth_mm == pytest.approx(-2.0)
     assert out.axis.spindle_speed_rpm == 0.0
@@ -166,12 +169,12 @@ def test_commands_are_clamped_counted_or_ignored() -> None:
     # clamped acceleration is applied at the limit: 1000 1/min/s for one tick
     before = machine.spindle_speed_rpm
     machine.advance()
-    assert machine.spindle_speed_rpm == pytest.approx(before - 1000.0 * 0.02)
+    assert machine.spindle_speed_rpm == pytest.approx(before - 1000.0 * TICK_S)
     # clamped depth: the axis moves towards 1.5 mm at 2 mm/s, never beyond the range
     machine.command_plunge(9.0)
     start = machine.axis_depth_mm
     out = machine.advance()
-    assert out.axis.plunge_depth_mm == pytest.approx(start + 0.04)
+    assert out.axis.plunge_depth_mm == pytest.approx(start + 2.0 * TICK_S)
     assert out.axis.plunge_rate_mm_s == pytest.approx(2.0)
 
 
@@ -182,7 +185,7 @@ def test_watchdog_holds_then_aborts_when_force_controller_silent() -> None:
     advance_until(machine, ctrl, Phase.FEED)
     machine.command_plunge(machine.axis_depth_mm + 0.03)
     depths = []
-    for _ in range(60):  # spindle keeps commanding, force controller silent
+    for _ in range(round(1.2 * TICKS_PER_S)):  # spindle keeps commanding, force ctrl silent
         machine.command_spindle(SpindleMode.SPEED, speed_rpm=300.0)
         out = machine.advance()
         depths.append(out.axis.plunge_depth_mm)
@@ -192,7 +195,7 @@ def test_watchdog_holds_then_aborts_when_force_controller_silent() -> None:
     assert status.counters.watchdog_holds == 1
     assert status.phase == Phase.ABORTED
     assert "force controller silent" in status.message
-    assert 1.0 <= status.stamp_s - (out.time_s - len(depths) * 0.02) <= 1.1
+    assert 1.0 <= status.stamp_s - (out.time_s - len(depths) * TICK_S) <= 1.1
 
 
 def test_watchdog_hold_of_speed_then_resume() -> None:
@@ -202,13 +205,13 @@ def test_watchdog_hold_of_speed_then_resume() -> None:
     advance_until(machine, ctrl, Phase.FEED)
     machine.command_spindle(SpindleMode.ACCELERATION, acceleration_rpm_s=100.0)
     speeds = []
-    for _ in range(40):  # 0.8 s without spindle commands, force loop still running
+    for _ in range(round(0.8 * TICKS_PER_S)):  # 0.8 s without spindle commands, force loop on
         if machine.force_control_active:
             machine.command_plunge(machine.axis_depth_mm)
         speeds.append(machine.advance().axis.spindle_speed_rpm)
     assert machine.status().counters.watchdog_holds == 1
     assert machine.phase == Phase.FEED
-    held = speeds[-10:]
+    held = speeds[-round(0.2 * TICKS_PER_S) :]  # the last 0.2 s
     assert max(held) == min(held)  # held after 0.3 s of silence
     assert machine.command_spindle(SpindleMode.SPEED, speed_rpm=320.0) == CommandOutcome.APPLIED
 

@@ -16,6 +16,8 @@ from fpj_sim.core.scripted import ScriptedController, advance_until
 from fpj_sim.errors import FaultSpecError
 
 JOB = WeldJobSpec(seam_length_mm=100.0, feed_rate_mm_min=600.0, seed=5)
+TICK_S = MachineConfig().tick_s  # machine tick, s
+TICKS_PER_S = round(1.0 / TICK_S)
 
 
 def _run_feed(
@@ -27,7 +29,7 @@ def _run_feed(
     ctrl = ScriptedController(2000.0)
     advance_until(machine, ctrl, Phase.FEED)
     outs = []
-    for _ in range(round(seconds / 0.02)):
+    for _ in range(round(seconds / cfg.tick_s)):
         ctrl.command(machine)
         out = machine.advance()
         ctrl.observe(out)
@@ -101,8 +103,9 @@ def test_frozen_sensor_repeats_the_last_value() -> None:
 def test_torque_jump_raises_torque_and_heats() -> None:
     base = _run_feed("", 3.0)
     jump = _run_feed("torque:torque_jump:1:0:0.3", 3.0)
-    torque_base = np.concatenate([o.force_torque.torque_nm for o in base[75:]])
-    torque_jump = np.concatenate([o.force_torque.torque_nm for o in jump[75:]])
+    after = round(1.5 * TICKS_PER_S)  # from 1.5 s of feed: 0.5 s after the jump
+    torque_base = np.concatenate([o.force_torque.torque_nm for o in base[after:]])
+    torque_jump = np.concatenate([o.force_torque.torque_nm for o in jump[after:]])
     assert torque_jump.mean() / torque_base.mean() == pytest.approx(1.3, abs=0.03)
     assert jump[-1].tool_temperature_c > base[-1].tool_temperature_c + 1.0
 
@@ -111,6 +114,7 @@ def test_faults_count_from_the_weld_start_when_asked() -> None:
     cfg = MachineConfig(faults=FaultConfig((Fault("force", "nan", 0.5, 0.1),), time_base="weld"))
     machine = MachineSim(cfg)
     machine.start(JOB)
-    force = np.concatenate([machine.advance().force_torque.axial_force_n for _ in range(50)])
+    ticks = TICKS_PER_S  # 1 s from the weld start
+    force = np.concatenate([machine.advance().force_torque.axial_force_n for _ in range(ticks)])
     assert np.flatnonzero(np.isnan(force)).tolist() == list(range(500, 600))
     assert math.isfinite(force[600])

@@ -15,6 +15,9 @@ from fpj_sim.core.scripted import ScriptedController, advance_until, run_until_e
 from fpj_sim.core.thermal import spindle_power_w
 
 SHORT = WeldJobSpec(seam_length_mm=80.0, feed_rate_mm_min=600.0, seed=7)
+TICK_S = MachineConfig().tick_s  # machine tick, s
+TICKS_PER_S = round(1.0 / TICK_S)
+SAMPLES_PER_TICK = round(TICK_S * 1000)  # dynamometer at 1 kHz
 
 
 def _record(machine: MachineSim, ctrl: ScriptedController, ticks: int) -> list[TickOutput]:
@@ -48,27 +51,27 @@ def test_same_seed_identical_sequences_other_seed_differs() -> None:
 def test_determinism_does_not_depend_on_the_idle_time_before_the_start() -> None:
     signals = []
     unaligned = MachineConfig()
-    unaligned = replace(unaligned, cycle=replace(unaligned.cycle, start_alignment_s=0.02))
-    for idle_ticks in (0, 37):
+    unaligned = replace(unaligned, cycle=replace(unaligned.cycle, start_alignment_s=TICK_S))
+    for idle_ticks in (0, round(0.74 * TICKS_PER_S)):
         machine = MachineSim(unaligned)
         for _ in range(idle_ticks):
             machine.advance()
         machine.start(SHORT)
-        signals.append(_signals(_record(machine, ScriptedController(2000.0), 400)))
+        signals.append(_signals(_record(machine, ScriptedController(2000.0), 8 * TICKS_PER_S)))
     for a, b in zip(*signals, strict=True):
         np.testing.assert_array_equal(a, b)
 
 
 def test_an_accepted_weld_begins_at_the_next_aligned_second() -> None:
     machine = MachineSim()  # start alignment 1 s
-    for _ in range(37):
+    for _ in range(round(0.74 * TICKS_PER_S)):  # idle until mid-second
         machine.advance()
     result = machine.start(SHORT)
     assert result.accepted
     assert machine.running and machine.phase == Phase.IDLE
     assert not machine.start(SHORT).accepted  # a weld is already accepted
     begun = None
-    for _ in range(20):
+    for _ in range(round(0.4 * TICKS_PER_S)):
         out = machine.advance()
         if machine.phase == Phase.PLUNGE:
             begun = out.force_torque.stamp_s
@@ -79,12 +82,15 @@ def test_an_accepted_weld_begins_at_the_next_aligned_second() -> None:
 def test_blocks_have_the_contract_rates_and_sequences() -> None:
     machine = MachineSim()
     machine.start(SHORT)
-    outs = _record(machine, ScriptedController(2000.0), 250)  # 5 s
+    ticks = 5 * TICKS_PER_S  # 5 s
+    outs = _record(machine, ScriptedController(2000.0), ticks)
     blocks = [o.force_torque for o in outs]
-    assert all(len(b.axial_force_n) == 20 and b.sample_period_s == 1e-3 for b in blocks)
-    assert [b.first_sequence for b in blocks] == list(range(0, 5000, 20))
-    assert np.allclose([b.stamp_s for b in blocks], np.arange(250) * 0.02)
-    assert np.allclose([o.time_s for o in outs], (np.arange(250) + 1) * 0.02)
+    assert all(
+        len(b.axial_force_n) == SAMPLES_PER_TICK and b.sample_period_s == 1e-3 for b in blocks
+    )
+    assert [b.first_sequence for b in blocks] == list(range(0, 5000, SAMPLES_PER_TICK))
+    assert np.allclose([b.stamp_s for b in blocks], np.arange(ticks) * TICK_S)
+    assert np.allclose([o.time_s for o in outs], (np.arange(ticks) + 1) * TICK_S)
     temps = [b for o in outs for b in o.temperature_blocks]
     sequences = np.concatenate([b.first_sequence + np.arange(len(b.temperature_c)) for b in temps])
     np.testing.assert_array_equal(sequences, np.arange(len(sequences)))  # no loss, in order
@@ -94,7 +100,7 @@ def test_blocks_have_the_contract_rates_and_sequences() -> None:
 def test_tms_stamps_exact_and_delivered_after_latency() -> None:
     machine = MachineSim()
     machine.start(SHORT)
-    for out in _record(machine, ScriptedController(2000.0), 100):
+    for out in _record(machine, ScriptedController(2000.0), 2 * TICKS_PER_S):
         for block in out.temperature_blocks:
             assert block.sample_period_s == pytest.approx(1 / 220)
             assert block.stamp_s == pytest.approx(block.first_sequence / 220, abs=1e-12)
@@ -107,7 +113,7 @@ def test_thermocouple_follows_tool_temperature_noise_free(quiet_config: MachineC
     machine.start(SHORT)
     ctrl = ScriptedController(2000.0)
     advance_until(machine, ctrl, Phase.FEED)
-    outs = _record(machine, ctrl, 250)
+    outs = _record(machine, ctrl, 5 * TICKS_PER_S)
     true_t = outs[-1].tool_temperature_c
     reading = outs[-1].temperature_blocks[-1].temperature_c[-1]
     assert true_t - 1.0 < reading < true_t  # heating: lag 0.05 s + latency of ~0.03 s
@@ -156,15 +162,16 @@ def test_dead_time_measurable_in_the_machine(quiet_config: MachineConfig) -> Non
     machine.start(SHORT)
     ctrl = ScriptedController(2000.0)
     advance_until(machine, ctrl, Phase.FEED)
-    for _ in range(100):  # settle with constant depth and speed
+    for _ in range(2 * TICKS_PER_S):  # settle 2 s with constant depth and speed
         machine.command_plunge(machine.axis_depth_mm)
         machine.command_spindle(SpindleMode.SPEED, speed_rpm=300.0)
         machine.advance()
     twin = copy.deepcopy(machine)
     machine.command_plunge(machine.axis_depth_mm + 0.02)
     twin.command_plunge(twin.axis_depth_mm)
-    stepped = np.concatenate([machine.advance().force_torque.axial_force_n for _ in range(10)])
-    held = np.concatenate([twin.advance().force_torque.axial_force_n for _ in range(10)])
+    ticks = round(0.2 * TICKS_PER_S)  # 0.2 s after the step
+    stepped = np.concatenate([machine.advance().force_torque.axial_force_n for _ in range(ticks)])
+    held = np.concatenate([twin.advance().force_torque.axial_force_n for _ in range(ticks)])
     moved = np.flatnonzero(np.abs(stepped - held) > 1e-9)
     # the axis leaves its depth after one sample, 80 samples of dead time, one of lag
     assert moved[0] * 1e-3 == pytest.approx(0.082)
@@ -176,7 +183,7 @@ def test_runout_sigma_at_held_mean_force_and_torque_carries_it() -> None:
     machine.start(SHORT)
     ctrl = ScriptedController(2000.0, speed_rpm=300.0)
     advance_until(machine, ctrl, Phase.FEED)
-    outs = _record(machine, ctrl, 150)  # 3 s of feed at 300 1/min = 5 Hz run-out
+    outs = _record(machine, ctrl, 3 * TICKS_PER_S)  # 3 s of feed at 300 1/min = 5 Hz run-out
     force, torque, _ = _signals(outs)
     assert abs(force.mean() - 2000.0) < 60.0
     assert 200.0 <= force.std() <= 300.0
@@ -192,9 +199,9 @@ def test_hotter_plant_needs_deeper_plunge_for_the_same_force() -> None:
     machine.start(replace(SHORT, seam_length_mm=200.0))
     ctrl = ScriptedController(2000.0, speed_rpm=500.0)
     advance_until(machine, ctrl, Phase.FEED)
-    _record(machine, ctrl, 50)
+    _record(machine, ctrl, TICKS_PER_S)  # 1 s of feed
     early = (machine.tool_temperature_c, machine.axis_depth_mm)
-    _record(machine, ctrl, 750)
+    _record(machine, ctrl, 15 * TICKS_PER_S)  # 15 s more
     late = (machine.tool_temperature_c, machine.axis_depth_mm)
     assert late[0] > early[0] + 50.0
     assert late[1] > early[1] + 0.03

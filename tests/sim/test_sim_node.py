@@ -10,9 +10,15 @@ import numpy as np
 import pytest
 import yaml
 
+from fpj_sim.core.config import MachineConfig
+
 pytestmark = pytest.mark.ros
 
 CONFIG_DIR = Path(__file__).resolve().parents[2] / "fpj_sim" / "config"
+TICK_S = MachineConfig().tick_s  # machine tick, s (the node uses the default)
+TICKS_PER_S = round(1.0 / TICK_S)
+SAMPLES_PER_TICK = round(TICK_S * 1000)  # dynamometer at 1 kHz
+SPINDLE_PERIOD_TICKS = round(0.1 * TICKS_PER_S)  # a spindle command every 0.1 s
 
 
 def _job(**fields: Any) -> Any:
@@ -82,7 +88,8 @@ class _Script:
             if feeding and not self.sent_bad and axis.seam_position_mm > 20.0:
                 depth = 9.0  # outside the depth range: clamped and counted
             self._send(PlungeCommand(depth_mm=depth), self.plunge)
-        if status is not None and status.temperature_control_active and self.ticks % 5 == 0:
+        spindle_due = self.ticks % SPINDLE_PERIOD_TICKS == 0
+        if status is not None and status.temperature_control_active and spindle_due:
             speed = 300.0
             if not self.sent_bad and axis is not None and axis.seam_position_mm > 20.0:
                 speed = math.nan  # ignored and counted
@@ -91,7 +98,7 @@ class _Script:
                 SpindleCommand(mode=SpindleCommand.MODE_SPEED, speed_rpm=speed), self.spindle
             )
         self.ticks += 1
-        self.participant.ack(t, t + 0.02)
+        self.participant.ack(t, t + TICK_S)
 
     def _send(self, msg: Any, pub: Any) -> None:
         msg.source = self.participant.name
@@ -183,16 +190,17 @@ def test_machine_node_scripted_weld(executor: Any, ros_context: Any, spin: Any) 
     assert final.spindle_commands_clamped == 0
     assert final.job.seam_length_mm == 80.0 and final.job.seed == 11
 
-    # rates in sim time: one ForceTorque (20 samples) and one AxisState per tick
+    # rates in sim time: one ForceTorque (one tick of 1 kHz samples) and one AxisState per tick
     ft, axis, clock = script.rec["ft"], script.rec["axis"], script.rec["clock"]
     stamps = np.array([m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for m in ft])
-    assert np.allclose(np.diff(stamps), 0.02)
-    assert all(len(m.axial_force_n) == 20 and m.sample_period_s == 0.001 for m in ft)
+    assert np.allclose(np.diff(stamps), TICK_S)
+    assert all(len(m.axial_force_n) == SAMPLES_PER_TICK and m.sample_period_s == 0.001 for m in ft)
+    first = ft[0].first_sequence
     assert [m.first_sequence for m in ft] == list(
-        range(ft[0].first_sequence, 20 * len(ft) + ft[0].first_sequence, 20)
+        range(first, SAMPLES_PER_TICK * len(ft) + first, SAMPLES_PER_TICK)
     )
     assert len(axis) == len(ft)
-    assert np.allclose(np.diff(clock), 0.02)
+    assert np.allclose(np.diff(clock), TICK_S)
     sim_span = stamps[-1] - stamps[0]
     n_temp = sum(len(m.temperature_c) for m in script.rec["temp"])
     assert n_temp == pytest.approx(220 * sim_span, rel=0.03)

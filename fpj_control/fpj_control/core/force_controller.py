@@ -1,6 +1,6 @@
 """Offset-free force MPC on the plunge depth, coupled to the tool temperature (pure, no ROS).
 
-Every step (``dt`` = 0.02 s):
+Every step (``dt`` = 0.05 s, one machine tick):
 
 1. the 1 kHz force is freed of the spindle run-out by :class:`RunoutFilter` (least squares of
    ``level + slope t + a sin(wt) + b cos(wt)`` over whole revolutions at ``w = 2 pi n / 60``,
@@ -182,7 +182,8 @@ class ForceControllerConfig:
 
     Attributes:
         model: the depth -> force model (default: ``config/force_model_pehd_6082.yaml``).
-        step_s: controller step, s (0.02, docs/design.md).
+        step_s: controller step, s (0.05: 20 Hz, the machine tick, docs/force_control.md;
+            the run-out filter's window spans whole revolutions of at least 0.05 s anyway).
         prediction_horizon: ``n_p``.
         control_horizon: ``n_c``.
         depth_min_mm, depth_max_mm: depth range of the commands, mm below the surface.
@@ -217,9 +218,9 @@ class ForceControllerConfig:
     """
 
     model: ForceModelParams = field(default_factory=_default_model)
-    step_s: float = 0.02
-    prediction_horizon: int = 30
-    control_horizon: int = 6
+    step_s: float = 0.05
+    prediction_horizon: int = 12
+    control_horizon: int = 3
     depth_min_mm: float = -1.0
     depth_max_mm: float = 1.2
     depth_rate_max_mm_s: float = 1.0

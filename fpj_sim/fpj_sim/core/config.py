@@ -138,7 +138,9 @@ class MachineConfig:
     """Everything the simulated machine needs.
 
     Attributes:
-        tick_s: machine tick (sensor blocks, clock), s.
+        tick_s: machine tick (sensor blocks, clock), s: 0.05 s, so a block holds 50
+            dynamometer and 11 TMS samples and the graph exchanges 20 blocks per second
+            (docs/design.md, "Rates").
         sample_rate_hz: internal integration and dynamometer rate, Hz.
         ambient_c: room temperature T_inf, degC.
         free_cooling_tau_s: tool cooling time constant out of contact, s.
@@ -150,7 +152,7 @@ class MachineConfig:
         faults: injected faults.
     """
 
-    tick_s: float = 0.02
+    tick_s: float = 0.05
     sample_rate_hz: float = 1000.0
     ambient_c: float = AMBIENT_C
     free_cooling_tau_s: float = 30.0
@@ -182,7 +184,7 @@ class MachineConfig:
 
     @property
     def samples_per_tick(self) -> int:
-        """Dynamometer samples per tick (20 at 1 kHz and 0.02 s)."""
+        """Dynamometer samples per tick (50 at 1 kHz and 0.05 s)."""
         return round(self.tick_s * self.sample_rate_hz)
 
     @property

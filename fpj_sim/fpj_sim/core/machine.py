@@ -1,6 +1,6 @@
 """The simulated FPJ machine as one facade: ``MachineSim(config)``.
 
-One :meth:`MachineSim.advance` integrates one tick (0.02 s) at the sample rate (1 kHz) and
+One :meth:`MachineSim.advance` integrates one tick (0.05 s) at the sample rate (1 kHz) and
 returns what the machine publishes for it: the dynamometer block, the TMS samples that
 arrived, the axis state and the weld status when due. Commands given between two ticks act
 from the start of the next one. Weld cycle: docs/design.md, "Weld cycle".

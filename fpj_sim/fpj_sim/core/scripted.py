@@ -16,23 +16,22 @@ from fpj_sim.core.machine import MachineSim, Phase, SpindleMode, TickOutput
 
 @dataclass
 class ScriptedController:
-    """Depth += gain * (F_set - F) per force step (rate-limited); speed held at ``speed_rpm``.
+    """Depth += gain * (F_set - F) every tick (rate-limited); speed held at ``speed_rpm``.
 
     Attributes:
         force_setpoint_n: F_set, N.
         speed_rpm: spindle speed sent while the temperature controller is expected, 1/min.
-        gain_mm_per_n: depth change per N of force error and step, mm/N.
-        max_step_mm: largest depth change per step, mm (rate limit x step).
-        force_period_ticks: force steps every this many ticks.
-        spindle_period_ticks: spindle commands every this many ticks.
+        gain_mm_per_n: depth change per N of force error and tick, mm/N.
+        max_rate_mm_s: largest depth change per tick divided by the tick, mm/s.
+        spindle_period_s: spindle commands at least this often (whole ticks), s; well below
+            the machine's 0.3 s speed-hold watchdog.
     """
 
     force_setpoint_n: float
     speed_rpm: float = 300.0
     gain_mm_per_n: float = 1e-5
-    max_step_mm: float = 0.04
-    force_period_ticks: int = 1
-    spindle_period_ticks: int = 5
+    max_rate_mm_s: float = 2.0
+    spindle_period_s: float = 0.1
     _last_force_n: float = 0.0
     _ticks: int = 0
 
@@ -45,11 +44,14 @@ class ScriptedController:
 
     def command(self, machine: MachineSim) -> None:
         """Send the commands the machine expects before its next tick."""
-        if machine.force_control_active and self._ticks % self.force_period_ticks == 0:
+        tick_s = machine.config.tick_s
+        if machine.force_control_active:
             error = self.force_setpoint_n - self._last_force_n
-            step = float(np.clip(self.gain_mm_per_n * error, -self.max_step_mm, self.max_step_mm))
+            limit = self.max_rate_mm_s * tick_s
+            step = float(np.clip(self.gain_mm_per_n * error, -limit, limit))
             machine.command_plunge(machine.axis_depth_mm + step)
-        if machine.temperature_control_active and self._ticks % self.spindle_period_ticks == 0:
+        spindle_every = max(1, int(self.spindle_period_s / tick_s + 1e-9))
+        if machine.temperature_control_active and self._ticks % spindle_every == 0:
             machine.command_spindle(SpindleMode.SPEED, speed_rpm=self.speed_rpm)
         self._ticks += 1
 

@@ -12,7 +12,7 @@ from fpj_common import topics
 
 #: sensor blocks (force/torque, tool temperature, axis state): a reliable KEEP_LAST writer drops
 #: its oldest sample once its history is full, so the depth is what a subscriber may lag behind
-#: (a recorder in its own process at 6x real time: 2000 = 40 s sim, 6 s wall at 50 Hz)
+#: (a recorder in its own process at 14x real time: 2000 = 100 s sim, 7 s wall at 20 Hz)
 SENSOR = QoSProfile(
     history=HistoryPolicy.KEEP_LAST, depth=2000, reliability=ReliabilityPolicy.RELIABLE
 )

@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from fpj_bringup.faults.model import CYCLE, EPS, LIMITS
+from fpj_bringup.faults.model import CYCLE, EPS, LIMITS, TICK_S
 from fpj_sim.core.config import MachineLimits
 
 
@@ -59,7 +59,7 @@ def command_violations(
     axis: Sequence[Any],
     limits: MachineLimits = LIMITS,
     *,
-    tick_s: float = 0.02,
+    tick_s: float = TICK_S,
     retract_rate_mm_s: float = CYCLE.retract_rate_mm_s,
 ) -> list[str]:
     """Commands and applied axis states (decoded messages) outside the machine ``limits``.

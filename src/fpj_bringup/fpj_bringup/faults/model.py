@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from fpj_bringup.faults.errors import FaultCaseError
-from fpj_sim.core.config import CycleConfig, MachineLimits
+from fpj_sim.core.config import CycleConfig, MachineConfig, MachineLimits
 
 #: where a trigger's time counts from (CONTACT: force control on; END: the weld is over)
 TRIGGERS = ("IDLE", "PLUNGE", "CONTACT", "FEED", "WITHDRAW", "END")
@@ -33,6 +33,8 @@ ACTION_KINDS = (
 FINAL_PHASES = ("DONE", "ABORTED", "REJECTED")
 CONTROLLERS = ("temperature", "force")
 LIMITS = MachineLimits()
+#: the simulated machine's tick, s (a plunge command may move the axis one rate step per tick)
+TICK_S = MachineConfig().tick_s
 CYCLE = CycleConfig()
 #: tolerance of the limit checks (float noise of the machine's own arithmetic)
 EPS = 1e-6
