@@ -278,13 +278,20 @@ class InProcessGraph:
         wall0 = time.monotonic()
         sim0 = self.machine.machine.time_s
         next_report = [0.0]
+        reported: list[Progress] = []
         ended: list[tuple[float, float]] = []  # (sim, wall) when the weld ended
+
+        def report() -> None:  # a line per change (the end state only once)
+            now = self._progress()
+            if progress is not None and (not reported or now != reported[-1]):
+                reported.append(now)
+                progress(now)
 
         def finished() -> bool:
             sim = self.machine.machine
-            if progress is not None and time.monotonic() >= next_report[0]:
+            if time.monotonic() >= next_report[0]:
                 next_report[0] = time.monotonic() + 0.5
-                progress(self._progress())
+                report()
             this_weld = sim.weld_id == response.weld_id and not sim.running
             if not ended and this_weld and sim.phase in (PHASE_DONE, PHASE_ABORTED):
                 ended.append((sim.time_s, time.monotonic()))
@@ -293,8 +300,7 @@ class InProcessGraph:
         if not self.spin_until(finished, self.options.weld_timeout_s):
             msg = f"weld {response.weld_id} did not finish within {self.options.weld_timeout_s} s"
             raise GraphError(msg)
-        if progress is not None:
-            progress(self._progress())
+        report()
         status = self.machine.machine.status()
         return WeldRun(
             weld_id=response.weld_id,
