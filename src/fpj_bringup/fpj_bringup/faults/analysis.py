@@ -34,6 +34,30 @@ from fpj_bringup.faults.observer import DECODE
 from fpj_bringup.faults.recorder import read_text
 
 
+def terminal_status_s(observed: list[tuple[str, bytes]], weld_id: str) -> float:
+    """Stamp of the first DONE / ABORTED ``WeldStatus`` of ``weld_id`` the observer saw, s.
+
+    The bag of a weld ends with that status (``WeldRecording``); after an abort the machine
+    moves on (retract, spindle stop), so the runner notices the end some ticks later. NaN
+    when the observer saw no such status.
+    """
+    from rclpy.serialization import deserialize_message
+
+    from fpj_common import topics
+    from fpj_interfaces.msg import WeldStatus
+
+    for topic, data in observed:
+        if topic != topics.WELD_STATUS:
+            continue
+        status = deserialize_message(data, WeldStatus)
+        if status.weld_id == weld_id and status.phase in (
+            WeldStatus.PHASE_DONE,
+            WeldStatus.PHASE_ABORTED,
+        ):
+            return stamp_ns(data) * 1e-9
+    return math.nan
+
+
 def analyse(result: CaseResult, log: CaseLog) -> None:
     """Fill ``result`` (of ``result.case``) from ``log`` and the bags of its welds."""
     _Analysis(result, log).run()
@@ -147,7 +171,8 @@ class _Analysis:
         self, record: WeldRecord, raw: list[tuple[str, bytes]], counts: Mapping[str, int]
     ) -> list[str]:
         res, notes = self.result, []
-        hi_s = record.end_s - EDGE_S
+        end_s = terminal_status_s(self.log.observed, record.weld_id)
+        hi_s = (end_s if math.isfinite(end_s) else record.end_s) - EDGE_S
         if record.killed_at_s is not None:
             # a killed bag is a prefix: complete up to its last flush. Under load the recorder
             # may lag the graph, so the prefix is measured from the bag's own newest message
