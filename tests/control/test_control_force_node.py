@@ -196,8 +196,49 @@ def test_invalid_live_parameter_change_is_rejected(ros_context, executor) -> Non
         ({"prediction_horizon": 0}, "prediction_horizon out of range. Min: 1"),
         ({"control_horizon": 31}, "n_c must be in"),
         ({"depth_max_mm": -2.0}, "depth bounds crossed"),
+        ({"step_s": 0.07}, "must be a whole multiple of tick_s"),
     ],
 )
 def test_invalid_start_parameters_refuse_to_construct(ros_context, params, match) -> None:
     with pytest.raises(ValueError, match=match):
         _make_node(ros_context, **params)
+
+
+def test_a_slower_step_still_acks_every_tick(ros_context, executor, spin) -> None:
+    """step_s = 2 ticks: an ack per tick (the lock-step barrier), a step every second tick."""
+    from rosgraph_msgs.msg import Clock
+
+    from fpj_common import qos, topics
+    from fpj_common.stamps import from_seconds
+
+    tick = _default("tick_s")
+    node = _make_node(ros_context, step_s=2 * tick)
+    driver = rclpy.create_node("clock_script", context=ros_context)
+    executor.add_node(node)
+    executor.add_node(driver)
+    clock = driver.create_publisher(Clock, topics.CLOCK, qos.CLOCK)
+    acks, diags = [], []
+    driver.create_subscription(msgs.LockstepAck, topics.LOCKSTEP_ACK, acks.append, qos.LOCKSTEP)
+    driver.create_subscription(
+        msgs.MpcDiagnostics, topics.FORCE_MPC_DIAGNOSTICS, diags.append, qos.DIAGNOSTICS
+    )
+    assert spin(executor, lambda: clock.get_subscription_count() > 0, timeout_s=10.0)
+    for k in range(1, 9):
+        t = round(k * tick, 6)
+        clock.publish(Clock(clock=from_seconds(t)))
+        assert spin(
+            executor, lambda t=t: any(_seconds(a.header.stamp) == t for a in acks), timeout_s=5.0
+        )
+    stamped = sorted(
+        {
+            _seconds(a.header.stamp): a
+            for a in acks
+            if a.header.stamp.sec or a.header.stamp.nanosec
+        }.items()
+    )
+    assert [t for t, _ in stamped] == [round(k * tick, 6) for k in range(1, 9)]
+    assert all(_seconds(a.next_step) == round(t + tick, 6) for t, a in stamped)
+    spin(executor, lambda: len(diags) >= 4, timeout_s=2.0)  # the last step's, taken after its ack
+    steps = sorted(_seconds(d.header.stamp) for d in diags)
+    assert steps == [round(k * tick, 6) for k in range(2, 9, 2)]
+    assert all(d.step_s == pytest.approx(2 * tick) for d in diags)
