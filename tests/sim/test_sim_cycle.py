@@ -195,7 +195,9 @@ def test_watchdog_holds_then_aborts_when_force_controller_silent() -> None:
     assert status.counters.watchdog_holds == 1
     assert status.phase == Phase.ABORTED
     assert "force controller silent" in status.message
-    assert 1.0 <= status.stamp_s - (out.time_s - len(depths) * TICK_S) <= 1.1
+    # the silence is seen at the start of the first tick past 1 s and stamped at its end
+    silent_s = status.stamp_s - (out.time_s - len(depths) * TICK_S)
+    assert 1.0 <= silent_s <= 1.0 + 2 * TICK_S + 1e-9
 
 
 def test_watchdog_hold_of_speed_then_resume() -> None:
