@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import struct
 from pathlib import Path
 
 import pytest
@@ -72,3 +73,42 @@ def test_new_weld_closes_previous_as_interrupted(tmp_path: Path) -> None:
     rec.close()
     with WeldBagReader(closed[0]) as reader:
         assert reader.outcome is not None and reader.outcome["phase"] == "INTERRUPTED"
+
+
+def _stamped(stamp_ns: int) -> bytes:
+    """Bytes that start like a CDR message with a std_msgs/Header stamped ``stamp_ns``."""
+    sec, nanosec = divmod(stamp_ns, 1_000_000_000)
+    return b"\x00\x01\x00\x00" + struct.pack("<iI", sec, nanosec) + bytes(8)
+
+
+def test_bag_edges_follow_header_stamps_not_the_recorders_clock(tmp_path: Path) -> None:
+    """A recorder in its own process may take a tick's messages around the status and a
+    ``/clock`` of another tick: the weld's first and last ticks are kept by their stamps."""
+    now = [0.0]
+    closed: list[Path] = []
+    rec = WeldRecording(
+        RecorderConfig(tmp_path, pre_roll_s=0.5, close_delay_s=1.0),
+        on_closed=closed.append,
+        wall_clock=lambda: now[0],
+    )
+    for topic, msgtype in WELD_TOPIC_TYPES.items():
+        rec.add_topic(topic, msgtype)
+    tick = 50_000_000
+    start, end = 19 * 1_000_000_000, 25 * 1_000_000_000
+    rec.record(topics.AXIS_STATE, start - 2 * tick, _stamped(start - tick))  # idle: not kept
+    rec.record(topics.AXIS_STATE, start - 3 * tick, _stamped(start))  # before the status,
+    rec.record(topics.AXIS_STATE, start - 2 * tick, _stamped(start + tick))  # old log times
+    rec.status(weld_id="w", phase=1, job={"weld_id": "w"}, log_time_ns=start, stamp_ns=start)
+    rec.record(topics.WELD_STATUS, start, _stamped(start))
+    rec.record(topics.AXIS_STATE, start + 2 * tick, _stamped(start + 2 * tick))
+    rec.status(weld_id="w", phase=4, job={"weld_id": "w"}, log_time_ns=end - tick, stamp_ns=end)
+    rec.record(topics.WELD_STATUS, end - tick, _stamped(end))
+    rec.finished({"phase": "DONE"}, log_time_ns=end - tick)
+    rec.record(topics.FORCE_TORQUE, end + tick, _stamped(end))  # the last tick, clock ahead
+    rec.record(topics.FORCE_TORQUE, end + tick, _stamped(end + tick))  # after the weld
+    now[0] = 2.0
+    rec.tick()
+    assert len(closed) == 1
+    with WeldBagReader(closed[0]) as reader:
+        counts = {t: s.count for t, s in reader.topics.items()}
+    assert counts == {topics.AXIS_STATE: 3, topics.WELD_STATUS: 2, topics.FORCE_TORQUE: 1}

@@ -18,7 +18,7 @@ PARAMS = (
     ),
     ParamSpec(
         "pre_roll_s",
-        0.1,
+        0.5,
         "also record messages this long (log time) before the PLUNGE status",
         min=0.0,
         max=10.0,

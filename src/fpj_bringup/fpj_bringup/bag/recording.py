@@ -122,7 +122,9 @@ class WeldRecording:
     _pre_roll: deque[_Pending] = field(default_factory=deque)
     _last_phase: int = -1
     _status_weld_id: str | None = None  # the weld of the status about to be recorded
-    _closing: tuple[dict[str, Any], float, int] | None = None  # outcome, deadline, log time
+    #: outcome, deadline, log time and header stamp (or None) of the DONE / ABORTED status
+    _closing: tuple[dict[str, Any], float, int, int | None] | None = None
+    _last_status_stamp_ns: int | None = None
 
     def add_topic(self, topic: str, msgtype: str, qos: Sequence[Qos] = ()) -> None:
         """Announce a subscribed topic (registered in every bag when its first message comes)."""
@@ -143,6 +145,7 @@ class WeldRecording:
         messages stamped at or after it (not the idle ticks before the weld).
         """
         self._status_weld_id = weld_id
+        self._last_status_stamp_ns = stamp_ns
         starting = phase == PHASE_PLUNGE and (
             self.writer is None or self.writer.weld_id != weld_id
         )
@@ -165,16 +168,30 @@ class WeldRecording:
             return
         weld_id, self._status_weld_id = self._status_weld_id, None
         item = _Pending(topic, msgtype, log_time_ns, data, qos, weld_id)
-        if self.writer is None or (self._closing is not None and log_time_ns > self._closing[2]):
+        if self.writer is None or (self._closing is not None and self._after_end(item)):
             self._keep_pre_roll(item)
             return
         self._write(item)
+
+    def _after_end(self, item: _Pending) -> bool:
+        """Whether ``item`` came after the finished weld's DONE / ABORTED status.
+
+        By header stamp when both have one (the machine stamps a tick's messages alike, and a
+        recorder in its own process may take a tick's last sensor blocks after the status and
+        after the next ``/clock``), else by log time.
+        """
+        assert self._closing is not None
+        _, _, end_log_ns, end_stamp_ns = self._closing
+        stamp = header_stamp_ns(item.data)
+        if stamp is not None and end_stamp_ns is not None:
+            return stamp > end_stamp_ns
+        return item.log_time_ns > end_log_ns
 
     def finished(self, outcome: Mapping[str, Any], *, log_time_ns: int) -> None:
         """The status just recorded was DONE / ABORTED: close after ``close_delay_s``."""
         if self.writer is not None and self._closing is None:
             deadline = self.wall_clock() + self.config.close_delay_s
-            self._closing = (dict(outcome), deadline, log_time_ns)
+            self._closing = (dict(outcome), deadline, log_time_ns, self._last_status_stamp_ns)
             if self.config.close_delay_s == 0.0:
                 self.tick()
 
