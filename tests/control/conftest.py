@@ -1,8 +1,11 @@
-"""Fixtures of the control tests: the TemperatureController in closed loop on the plant."""
+"""Fixtures of the control tests: the TemperatureController in closed loop on the plant, and
+a scripted machine node that drives an MPC node over DDS."""
 
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 import pytest
@@ -64,3 +67,62 @@ def _run_closed_loop(
 def run_closed_loop():
     """The closed-loop runner (a function: keyword settings -> T_F, n, u, results)."""
     return _run_closed_loop
+
+
+@dataclasses.dataclass
+class ScriptedMachine:
+    """A driver node in the machine's place: its publishers and what the MPC node sent."""
+
+    node: Any
+    pub: dict[str, Any]
+    cmds: list[Any]
+    diags: list[Any]
+    acks: list[Any]
+
+
+@pytest.fixture
+def scripted_machine(executor: Any, spin: Callable[..., bool]) -> Callable[..., ScriptedMachine]:
+    """Attach a driver to an MPC node on ``executor``: the machine's topics (keys ``clock``,
+    ``tf``, ``ft``, ``axis``, ``status``, ``sp``), the node's commands, diagnostics and acks."""
+    import rclpy
+    from rosgraph_msgs.msg import Clock
+
+    from fpj_common import qos, topics
+    from fpj_interfaces import msg as msgs
+
+    def attach(
+        mpc_node: Any,
+        *,
+        setpoint_topic: str,
+        command_type: type,
+        command_topic: str,
+        diagnostics_topic: str,
+    ) -> ScriptedMachine:
+        driver = rclpy.create_node("machine_script", context=executor.context)
+        executor.add_node(mpc_node)
+        executor.add_node(driver)
+        create = driver.create_publisher
+        pub = {
+            "clock": create(Clock, topics.CLOCK, qos.CLOCK),
+            "tf": create(msgs.ToolTemperature, topics.TOOL_TEMPERATURE, qos.SENSOR),
+            "ft": create(msgs.ForceTorque, topics.FORCE_TORQUE, qos.SENSOR),
+            "axis": create(msgs.AxisState, topics.AXIS_STATE, qos.SENSOR),
+            "status": create(msgs.WeldStatus, topics.WELD_STATUS, qos.STATUS),
+            "sp": create(msgs.Setpoint, setpoint_topic, qos.COMMAND),
+        }
+        got = ScriptedMachine(driver, pub, [], [], [])
+        driver.create_subscription(command_type, command_topic, got.cmds.append, qos.COMMAND)
+        driver.create_subscription(
+            msgs.MpcDiagnostics, diagnostics_topic, got.diags.append, qos.DIAGNOSTICS
+        )
+        driver.create_subscription(
+            msgs.LockstepAck, topics.LOCKSTEP_ACK, got.acks.append, qos.LOCKSTEP
+        )
+        assert spin(
+            executor,
+            lambda: all(p.get_subscription_count() > 0 for k, p in pub.items() if k != "clock"),
+            timeout_s=10.0,
+        )
+        return got
+
+    return attach

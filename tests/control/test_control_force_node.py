@@ -65,40 +65,26 @@ def _publish_tick(pub, out, time_cls, *, force_ok: bool, depth_nan: bool) -> Non
 
 
 def test_node_drives_the_machine_core_with_fallbacks_and_setpoints(
-    ros_context, executor, spin
+    ros_context, executor, spin, scripted_machine
 ) -> None:
     from builtin_interfaces.msg import Time
     from rosgraph_msgs.msg import Clock
 
-    from fpj_common import qos, topics
+    from fpj_common import topics
     from fpj_common.stamps import from_seconds
     from fpj_sim.core.jobs import WeldJobSpec
     from fpj_sim.core.machine import MachineSim
 
     step_s, n_p = _default("step_s"), _default("prediction_horizon")
-    node = _make_node(ros_context)
-    driver = rclpy.create_node("machine_script", context=ros_context)
-    executor.add_node(node)
-    executor.add_node(driver)
-    pub = {
-        "clock": driver.create_publisher(Clock, topics.CLOCK, qos.CLOCK),
-        "tf": driver.create_publisher(msgs.ToolTemperature, topics.TOOL_TEMPERATURE, qos.SENSOR),
-        "ft": driver.create_publisher(msgs.ForceTorque, topics.FORCE_TORQUE, qos.SENSOR),
-        "axis": driver.create_publisher(msgs.AxisState, topics.AXIS_STATE, qos.SENSOR),
-        "status": driver.create_publisher(msgs.WeldStatus, topics.WELD_STATUS, qos.STATUS),
-        "sp": driver.create_publisher(msgs.Setpoint, topics.FORCE_SETPOINT, qos.COMMAND),
-    }
-    cmds, diags, acks = [], [], []
-    driver.create_subscription(msgs.PlungeCommand, topics.PLUNGE_COMMAND, cmds.append, qos.COMMAND)
-    driver.create_subscription(
-        msgs.MpcDiagnostics, topics.FORCE_MPC_DIAGNOSTICS, diags.append, qos.DIAGNOSTICS
+    machine_script = scripted_machine(
+        _make_node(ros_context),
+        setpoint_topic=topics.FORCE_SETPOINT,
+        command_type=msgs.PlungeCommand,
+        command_topic=topics.PLUNGE_COMMAND,
+        diagnostics_topic=topics.FORCE_MPC_DIAGNOSTICS,
     )
-    driver.create_subscription(msgs.LockstepAck, topics.LOCKSTEP_ACK, acks.append, qos.DIAGNOSTICS)
-    assert spin(
-        executor,
-        lambda: all(p.get_subscription_count() > 0 for k, p in pub.items() if k != "clock"),
-        timeout_s=10.0,
-    )
+    pub, cmds, diags = machine_script.pub, machine_script.cmds, machine_script.diags
+    acks = machine_script.acks
     machine = MachineSim()
     assert machine.start(
         WeldJobSpec(

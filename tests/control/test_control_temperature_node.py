@@ -35,39 +35,26 @@ def _make_node(context, **params):
     return TemperatureMpcNode(context=context, parameter_overrides=overrides)
 
 
-def test_node_closed_loop_fallbacks_and_setpoints(ros_context, executor, spin) -> None:
+def test_node_closed_loop_fallbacks_and_setpoints(
+    ros_context, executor, spin, scripted_machine
+) -> None:
     from builtin_interfaces.msg import Time
     from rosgraph_msgs.msg import Clock
 
-    from fpj_common import qos, topics
+    from fpj_common import topics
     from fpj_control.core.reference_plant import TemperaturePlant
     from fpj_control.core.temperature_model import TABLE2_PEHD_6082
 
     node = _make_node(ros_context)
-    driver = rclpy.create_node("machine_script", context=ros_context)
-    executor.add_node(node)
-    executor.add_node(driver)
-    pub = {
-        "clock": driver.create_publisher(Clock, topics.CLOCK, qos.CLOCK),
-        "tf": driver.create_publisher(msgs.ToolTemperature, topics.TOOL_TEMPERATURE, qos.SENSOR),
-        "ft": driver.create_publisher(msgs.ForceTorque, topics.FORCE_TORQUE, qos.SENSOR),
-        "axis": driver.create_publisher(msgs.AxisState, topics.AXIS_STATE, qos.SENSOR),
-        "status": driver.create_publisher(msgs.WeldStatus, topics.WELD_STATUS, qos.STATUS),
-        "sp": driver.create_publisher(msgs.Setpoint, topics.TEMPERATURE_SETPOINT, qos.COMMAND),
-    }
-    cmds, diags, acks = [], [], []
-    driver.create_subscription(
-        msgs.SpindleCommand, topics.SPINDLE_COMMAND, cmds.append, qos.COMMAND
+    machine_script = scripted_machine(
+        node,
+        setpoint_topic=topics.TEMPERATURE_SETPOINT,
+        command_type=msgs.SpindleCommand,
+        command_topic=topics.SPINDLE_COMMAND,
+        diagnostics_topic=topics.TEMPERATURE_MPC_DIAGNOSTICS,
     )
-    driver.create_subscription(
-        msgs.MpcDiagnostics, topics.TEMPERATURE_MPC_DIAGNOSTICS, diags.append, qos.DIAGNOSTICS
-    )
-    driver.create_subscription(msgs.LockstepAck, topics.LOCKSTEP_ACK, acks.append, qos.LOCKSTEP)
-    assert spin(
-        executor,
-        lambda: all(p.get_subscription_count() > 0 for k, p in pub.items() if k != "clock"),
-        timeout_s=10.0,
-    )
+    pub, cmds, diags = machine_script.pub, machine_script.cmds, machine_script.diags
+    acks = machine_script.acks
 
     plant = TemperaturePlant(
         TABLE2_PEHD_6082,

@@ -1,9 +1,7 @@
 """Quick tier of the fault campaign: one full (100 mm) weld per case through the real graph.
 
 Every case must show 0 commands outside the machine limits, 0 recorded messages lost, 0
-unhandled exceptions and its designed behaviour (docs/safety.md). Cases that show a known bug in
-a node this campaign does not own are xfails naming the bug (strict unless timing-dependent):
-when it is fixed the xfail turns into a failure and must be removed.
+unhandled exceptions and its designed behaviour (docs/safety.md). No case is expected to fail.
 """
 
 from __future__ import annotations
@@ -27,11 +25,6 @@ from fpj_bringup.faults import (
 )
 
 SEAM_MM = 100.0
-#: cases that show a known, unfixed bug: name -> the bug (none open)
-KNOWN_BUGS: dict[str, str] = {}
-
-#: known bugs that depend on timing (a strict xfail would be flaky)
-RACES: set[str] = set()
 
 
 def _domain() -> int:
@@ -42,7 +35,6 @@ def test_quick_tier_is_a_subset_covering_the_issue() -> None:
     items = {get_case(name).item for name in QUICK}
     assert items == set(range(1, 11)) - {3}  # frozen sensors only in the full campaign
     assert len({c.name for c in CASES}) == len(CASES)
-    assert set(KNOWN_BUGS) <= set(QUICK)
 
 
 def test_action_validation_rejects_bad_specs() -> None:
@@ -100,15 +92,7 @@ def test_command_violations_checks_limits_rate_and_applied_state() -> None:
     assert command_violations(spindle[:1], plunge[:1], axis, tick_s=0.02) == []
 
 
-@pytest.mark.parametrize(
-    "name",
-    [
-        pytest.param(n, marks=pytest.mark.xfail(strict=n not in RACES, reason=KNOWN_BUGS[n]))
-        if n in KNOWN_BUGS
-        else n
-        for n in QUICK
-    ],
-)
+@pytest.mark.parametrize("name", QUICK)
 def test_fault_case(name: str, tmp_path: Path) -> None:
     result = run_case(get_case(name), tmp_path, domain_id=_domain(), seam_length_mm=SEAM_MM)
     assert result.outside_limits == 0, result.details
