@@ -36,8 +36,7 @@ def specs(count: int, seam_length_mm: float, out: Path) -> list[WeldSpec]:
     row = next(r for r in campaign_rows(["4"]) if r.name == "T4-v450-T240")
     model = load_model()
     return [
-        WeldSpec(row, "fpj", k, draw_seed(0, k), seam_length_mm, model, None, out / "scratch")
-        for k in range(count)
+        WeldSpec(row, "fpj", k, draw_seed(0, k), seam_length_mm, model, None) for k in range(count)
     ]
 
 

@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.publisher import Publisher
 from rosgraph_msgs.msg import Clock
 
 from fpj_common import qos, topics
@@ -61,6 +63,10 @@ class MachineNode(Node):
         #: PLUNGE status to the tick of its DONE / ABORTED status (what its bag must hold)
         self.published = conv.WeldMessageCounter()
         self.last_tick: TickOutput | None = None
+        #: called with (topic, message) for every sensor, axis and status message a tick
+        #: publishes, after it is published (an in-process graph keeps a weld's log without a
+        #: recorder: ``--no-bags`` studies)
+        self.message_listeners: list[Callable[[str, Any], None]] = []
         pub = self.create_publisher
         self._pub_clock = pub(Clock, topics.CLOCK, qos.CLOCK)
         self._pub_ft = pub(ForceTorque, topics.FORCE_TORQUE, qos.SENSOR)
@@ -131,12 +137,23 @@ class MachineNode(Node):
 
     def _tick(self) -> None:
         out = self.last_tick = self.machine.advance()
-        self._pub_ft.publish(conv.force_torque_msg(out.force_torque))
-        for block in out.temperature_blocks:
-            self._pub_temp.publish(conv.temperature_msg(block))
-        self._pub_axis.publish(conv.axis_msg(out.axis))
-        for status in out.statuses:
-            self._pub_status.publish(conv.status_msg(status))
+        messages: list[tuple[Publisher, str, Any]] = [
+            (self._pub_ft, topics.FORCE_TORQUE, conv.force_torque_msg(out.force_torque))
+        ]
+        messages += [
+            (self._pub_temp, topics.TOOL_TEMPERATURE, conv.temperature_msg(block))
+            for block in out.temperature_blocks
+        ]
+        messages.append((self._pub_axis, topics.AXIS_STATE, conv.axis_msg(out.axis)))
+        messages += [
+            (self._pub_status, topics.WELD_STATUS, conv.status_msg(status))
+            for status in out.statuses
+        ]
+        for publisher, _topic, msg in messages:
+            publisher.publish(msg)
+        for listener in self.message_listeners:
+            for _publisher, topic, msg in messages:
+                listener(topic, msg)
         self.published.count(out)
         for event in out.events:
             self.get_logger().info(f"{out.time_s:.2f} s: {event}")

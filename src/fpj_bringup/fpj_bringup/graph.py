@@ -2,11 +2,14 @@
 
 :class:`InProcessGraph` creates the machine, the force MPC, the temperature MPC, the T_J
 estimator and the weld recorder in a private rclpy context, starts welds through the machine's
-``StartWeld`` service and spins until the weld is DONE / ABORTED and its bag is closed. The
-output folder is checked before any node starts; a weld whose bag the recorder reports (on
-``/diagnostics``) as not recorded or truncated ends the wait with a :class:`GraphError` once the
-weld is over (never a wait for a bag that will not come). In lock-step mode the run is
-deterministic for a seed and as fast as the graph allows.
+``StartWeld`` service and spins until the weld is DONE / ABORTED and its bag is closed. Without
+bags (``record_bags=False``, large studies) there is no recorder: the weld's machine messages
+are kept in memory as the machine publishes them (``fpj_bringup.bag.memory.MemoryWeldLog``)
+and the run ends with the weld's terminal status. The output folder is checked before any node
+starts; a weld whose bag the recorder reports (on ``/diagnostics``) as not recorded or
+truncated ends the wait with a :class:`GraphError` once the weld is over (never a wait for a
+bag that will not come). In lock-step mode the run is deterministic for a seed and as fast as
+the graph allows.
 """
 
 from __future__ import annotations
@@ -28,6 +31,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.task import Future
 
+from fpj_bringup.bag.memory import MemoryWeldLog
 from fpj_bringup.bag.recording import BAG_NOT_RECORDED, BAG_TRUNCATED, BagState, output_dir_problem
 from fpj_bringup.errors import GraphError
 from fpj_bringup.weld_recorder_node import WeldRecorder, bag_state_from_msg
@@ -54,7 +58,9 @@ class GraphOptions:
     """How to run the graph.
 
     Attributes:
-        output_dir: folder of the weld bags.
+        output_dir: folder of the weld bags (unused without bags).
+        record_bags: run the weld recorder and write a bag per weld; ``False`` keeps each
+            weld's machine messages in memory instead (:attr:`WeldRun.log`).
         clock_mode: ``lockstep`` (deterministic, as fast as possible) or ``realtime``.
         real_time_factor: sim seconds per wall second in realtime mode.
         storage: bag storage, ``mcap`` or ``sqlite3``.
@@ -69,7 +75,8 @@ class GraphOptions:
             ``paper`` (``core/profiles.py``; a node's own parameters override it).
     """
 
-    output_dir: Path
+    output_dir: Path | None
+    record_bags: bool = True
     clock_mode: str = "lockstep"
     real_time_factor: float = 1.0
     storage: str = "mcap"
@@ -93,6 +100,9 @@ class GraphOptions:
             raise GraphError(msg)
         if self.executor not in ("events", "single"):
             msg = f"executor must be events or single, got {self.executor!r}"
+            raise GraphError(msg)
+        if self.record_bags and self.output_dir is None:
+            msg = "output_dir is needed to record bags"
             raise GraphError(msg)
         if self.controller_profile not in CONTROLLER_PROFILES:
             choices = " or ".join(CONTROLLER_PROFILES)
@@ -126,6 +136,7 @@ class WeldRun:
     sim_time_s: float
     wall_time_s: float
     published: Mapping[str, int]
+    log: MemoryWeldLog | None = None
 
 
 def _overrides(defaults: ParamValues, extra: ParamValues) -> list[Parameter]:
@@ -142,7 +153,8 @@ class InProcessGraph:
         Raises:
             GraphError: the output folder cannot take bags, or a node refused its parameters.
         """
-        if problem := output_dir_problem(options.output_dir):
+        folder = options.output_dir if options.record_bags else None
+        if folder is not None and (problem := output_dir_problem(folder)):
             raise GraphError(problem)
         self.options = options
         #: the recorder's last report per weld id (from /diagnostics)
@@ -183,17 +195,21 @@ class InProcessGraph:
             self.tj_estimator = TjEstimatorNode(
                 context=self.context, parameter_overrides=_overrides(sim, options.tj_estimator)
             )
-            self.recorder = WeldRecorder(
-                context=self.context,
-                parameter_overrides=_overrides(
-                    {
-                        **sim,
-                        "output_dir": str(options.output_dir),
-                        "storage": options.storage,
-                        "close_delay_s": 0.3,
-                    },
-                    options.recorder,
-                ),
+            self.recorder = (
+                WeldRecorder(
+                    context=self.context,
+                    parameter_overrides=_overrides(
+                        {
+                            **sim,
+                            "output_dir": str(options.output_dir),
+                            "storage": options.storage,
+                            "close_delay_s": 0.3,
+                        },
+                        options.recorder,
+                    ),
+                )
+                if options.record_bags
+                else None
             )
             self._client_node = Node("fpj_runner", context=self.context)
             self._steady = Clock(clock_type=ClockType.STEADY_TIME)
@@ -203,14 +219,9 @@ class InProcessGraph:
         except BaseException:
             self.context.try_shutdown()
             raise
-        self.nodes: Sequence[Node] = (
-            self.machine,
-            self.force_mpc,
-            self.temperature_mpc,
-            self.tj_estimator,
-            self.recorder,
-            self._client_node,
-        )
+        nodes = (self.machine, self.force_mpc, self.temperature_mpc, self.tj_estimator)
+        recorder = () if self.recorder is None else (self.recorder,)
+        self.nodes: Sequence[Node] = (*nodes, *recorder, self._client_node)
         self._client_node.create_subscription(
             DiagnosticArray, topics.RECORDER_DIAGNOSTICS, self._on_diagnostics, qos.DIAGNOSTICS
         )
@@ -260,6 +271,9 @@ class InProcessGraph:
 
     def _wait_for_recorder(self, timeout_s: float = 10.0) -> None:
         """Until the recorder subscribes to every fpj topic that has a publisher now."""
+        recorder = self.recorder
+        if recorder is None:
+            return
         wanted = {
             name
             for name, _types in self._client_node.get_topic_names_and_types()
@@ -267,8 +281,8 @@ class InProcessGraph:
         }
 
         def ready() -> bool:
-            self.recorder.discover()
-            subscribed = {name for name, sub in self.recorder._subs.items() if sub is not None}
+            recorder.discover()
+            subscribed = {name for name, sub in recorder._subs.items() if sub is not None}
             return wanted <= subscribed
 
         if not self.spin_until(ready, timeout_s):
@@ -290,17 +304,43 @@ class InProcessGraph:
             msg = "the machine's start_weld service is not available"
             raise GraphError(msg)
         self._wait_for_recorder()
-        bags_before = len(self.recorder.closed_bags)
+        closed = self.recorder.closed_bags if self.recorder is not None else []
+        bags_before = len(closed)
         self.bag_states.pop(job.weld_id, None)  # of an earlier weld of the same id
-        request = StartWeld.Request(job=conversions.job_to_msg(job))
-        future = self._start.call_async(request)
-        if not self.spin_until(future.done, 10.0):
-            msg = "start_weld did not answer within 10 s"
-            raise GraphError(msg)
-        response = future.result()
-        if not response.accepted:
-            msg = f"the machine rejected the job: {response.reason}"
-            raise GraphError(msg)
+        log = None if self.recorder is not None else MemoryWeldLog(job.weld_id)
+        if log is not None:
+            self.machine.message_listeners.append(self._log_listener(log))
+        try:
+            request = StartWeld.Request(job=conversions.job_to_msg(job))
+            future = self._start.call_async(request)
+            if not self.spin_until(future.done, 10.0):
+                msg = "start_weld did not answer within 10 s"
+                raise GraphError(msg)
+            response = future.result()
+            if not response.accepted:
+                msg = f"the machine rejected the job: {response.reason}"
+                raise GraphError(msg)
+            return self._spin_weld(response.weld_id, closed, bags_before, log, progress)
+        finally:
+            self.machine.message_listeners.clear()
+
+    def _log_listener(self, log: MemoryWeldLog) -> Callable[[str, Any], None]:
+        clock = self.machine.get_clock()
+
+        def listen(topic: str, msg: Any) -> None:
+            log.add(topic, clock.now().nanoseconds, msg)
+
+        return listen
+
+    def _spin_weld(
+        self,
+        weld_id: str,
+        closed: Sequence[str],
+        bags_before: int,
+        log: MemoryWeldLog | None,
+        progress: Callable[[Progress], None] | None,
+    ) -> WeldRun:
+        """Spin until the accepted weld ``weld_id`` has ended and its bag (or log) is done."""
         wall0 = time.monotonic()
         sim0 = self.machine.machine.time_s
         next_report = [0.0]
@@ -318,30 +358,31 @@ class InProcessGraph:
             if time.monotonic() >= next_report[0]:
                 next_report[0] = time.monotonic() + 0.5
                 report()
-            this_weld = sim.weld_id == response.weld_id and not sim.running
+            this_weld = sim.weld_id == weld_id and not sim.running
             if not ended and this_weld and sim.phase in FINISHED:
                 ended.append((sim.time_s, time.monotonic()))
-            return bool(ended) and (
-                len(self.recorder.closed_bags) > bags_before or self._bag_failed(response.weld_id)
-            )
+            if log is not None:
+                return bool(ended) and log.complete
+            return bool(ended) and (len(closed) > bags_before or self._bag_failed(weld_id))
 
         if not self.spin_until(finished, self.options.weld_timeout_s):
-            msg = f"weld {response.weld_id} did not finish within {self.options.weld_timeout_s} s"
+            msg = f"weld {weld_id} did not finish within {self.options.weld_timeout_s} s"
             raise GraphError(msg)
         report()
-        if len(self.recorder.closed_bags) == bags_before:
-            state = self.bag_states[response.weld_id]
-            msg = f"weld {response.weld_id} ran but its bag is {state.state}: {state.reason}"
+        if log is None and len(closed) == bags_before:
+            state = self.bag_states[weld_id]
+            msg = f"weld {weld_id} ran but its bag is {state.state}: {state.reason}"
             raise GraphError(msg)
         status = self.machine.machine.status()
         return WeldRun(
-            weld_id=response.weld_id,
+            weld_id=weld_id,
             phase=PHASE_NAMES[status.phase],
             message=status.message,
-            bag_path=Path(self.recorder.closed_bags[-1]),
+            bag_path=Path(closed[-1]) if log is None else None,
             sim_time_s=ended[0][0] - sim0,
             wall_time_s=ended[0][1] - wall0,
             published=dict(self.machine.published),
+            log=log,
         )
 
     def _bag_failed(self, weld_id: str) -> bool:

@@ -28,7 +28,11 @@ from .typestore import WELD_TOPIC_TYPES
 if TYPE_CHECKING:
     from numpy.typing import NDArray
 
+    from .memory import MemoryWeldLog
     from .reader import WeldBagReader
+
+    #: what :func:`load_weld_series` reads: a bag, or a weld's messages kept in memory
+    WeldLog = WeldBagReader | MemoryWeldLog
 
 COUNTER_FIELDS = (
     "spindle_commands_clamped",
@@ -118,7 +122,7 @@ def _seconds(stamp: Any) -> float:
     return stamp.sec + stamp.nanosec * 1e-9
 
 
-def _check_type(reader: WeldBagReader, topic: str) -> bool:
+def _check_type(reader: WeldLog, topic: str) -> bool:
     """True when ``topic`` is in the bag with its expected type (UnknownTypeError if not)."""
     summary = reader.topics.get(topic)
     if summary is None:
@@ -131,7 +135,7 @@ def _check_type(reader: WeldBagReader, topic: str) -> bool:
 
 
 def _block_samples(
-    reader: WeldBagReader, topic: str, fields: tuple[str, ...]
+    reader: WeldLog, topic: str, fields: tuple[str, ...]
 ) -> tuple[NDArray[np.float64], list[NDArray[np.float64]]]:
     """Sample times (stamp + i * sample_period_s) and values of a block topic."""
     times: list[NDArray[np.float64]] = []
@@ -148,7 +152,7 @@ def _block_samples(
 
 
 def _scalar_series(
-    reader: WeldBagReader, topic: str, fields: tuple[str, ...]
+    reader: WeldLog, topic: str, fields: tuple[str, ...]
 ) -> tuple[NDArray[np.float64], list[NDArray[np.float64]], list[Any]]:
     """Header times, scalar field arrays and the decoded messages of a topic."""
     decoded = [msg for _, msg in reader.decoded(topic)]
@@ -157,8 +161,8 @@ def _scalar_series(
     return t_s, arrays, decoded
 
 
-def load_weld_series(reader: WeldBagReader) -> WeldSeries:
-    """Decode the weld streams of a bag into numpy arrays.
+def load_weld_series(reader: WeldLog) -> WeldSeries:
+    """Decode the weld streams of a bag (or of a :class:`~.memory.MemoryWeldLog`) into arrays.
 
     Raises:
         MissingTopicError: the bag has no AxisState messages (no seam position).

@@ -116,8 +116,8 @@ class WeldSpec:
         seed: seed of the draw and of the machine's noise.
         seam_length_mm: seam length, mm.
         model: the uncertainty model.
-        bag_dir: folder of this weld's bag (``None``: a scratch folder, deleted after).
-        scratch_dir: parent of the scratch folder with ``bag_dir=None``.
+        bag_dir: folder of this weld's bag (``None``: no bag; the KPIs come from the
+            weld's messages kept in memory).
     """
 
     row: CampaignRow
@@ -127,7 +127,6 @@ class WeldSpec:
     seam_length_mm: float
     model: UncertaintyModel
     bag_dir: Path | None
-    scratch_dir: Path
 
     @property
     def key(self) -> str:
@@ -195,9 +194,9 @@ def run_weld(spec: WeldSpec, *, domain_id: int | None = None) -> dict[str, Any]:
         "wall_time_s": math.nan,
         "bag": "",
     }
-    folder = spec.bag_dir or spec.scratch_dir / spec.weld_id
-    shutil.rmtree(folder, ignore_errors=True)  # what a killed earlier attempt left
-    folder.mkdir(parents=True)
+    if spec.bag_dir is not None:
+        shutil.rmtree(spec.bag_dir, ignore_errors=True)  # what a killed earlier attempt left
+        spec.bag_dir.mkdir(parents=True)
     job = WeldJobSpec(
         weld_id=spec.weld_id,
         material=row.material,
@@ -210,7 +209,8 @@ def run_weld(spec: WeldSpec, *, domain_id: int | None = None) -> dict[str, Any]:
     )
     controllers = profile_parameters(spec.profile)
     options = GraphOptions(
-        output_dir=folder,
+        output_dir=spec.bag_dir,
+        record_bags=spec.bag_dir is not None,
         domain_id=domain_id,
         machine={"lockstep_timeout_s": LOCKSTEP_TIMEOUT_S},
         force_mpc=controllers,
@@ -228,9 +228,12 @@ def run_weld(spec: WeldSpec, *, domain_id: int | None = None) -> dict[str, Any]:
             run = graph.run_weld(job)
             out["lockstep_timeouts"] = graph.machine.gate.timeouts
         out.update(phase=run.phase, message=run.message, wall_time_s=run.wall_time_s)
-        assert run.bag_path is not None
-        with WeldBagReader(run.bag_path) as reader:
-            series = load_weld_series(reader)
+        if run.log is not None:  # --no-bags: the machine's messages, kept in memory
+            series = load_weld_series(run.log)
+        else:
+            assert run.bag_path is not None
+            with WeldBagReader(run.bag_path) as reader:
+                series = load_weld_series(reader)
         counters = series.counters
         out.update(
             watchdog_holds=int(counters.get("watchdog_holds", 0)),
@@ -263,9 +266,6 @@ def run_weld(spec: WeldSpec, *, domain_id: int | None = None) -> dict[str, Any]:
         out.update(missed="window", message=f"{out['message']} ({exc})".strip())
     except (GraphError, StudyError) as exc:
         out.update(phase="ERROR", missed="error", message=str(exc))
-    finally:
-        if spec.bag_dir is None:
-            shutil.rmtree(folder, ignore_errors=True)
     return out
 
 
@@ -319,7 +319,6 @@ def plan(settings: StudySettings, model: UncertaintyModel, output: Path) -> list
             bag_dir=(output / "bags" / f"{row_label(row)}-{profile}-d{draw:03d}")
             if settings.bags
             else None,
-            scratch_dir=output / ".scratch",
         )
         for row in settings.rows
         for profile in settings.profiles
@@ -467,7 +466,6 @@ def run_study(
                 result.plots = write_plots(result, settings, weld_engine)
         finally:
             bar.close()
-    shutil.rmtree(output / ".scratch", ignore_errors=True)
     return result
 
 
@@ -696,7 +694,6 @@ def write_plots(result: StudyResult, settings: StudySettings, engine: WeldEngine
                 seam_length_mm=settings.seam_length_mm,
                 model=model,
                 bag_dir=result.output / "worst" / profile,
-                scratch_dir=result.output / ".scratch",
             )
             (again,), _run = engine.map_ordered(run_weld, [(spec.key, (spec,))])
             bag = again["bag"]
