@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fpj_sim.core.signals import FloatArray
+from fpj_sim.core.signals import BoolArray, FloatArray
 from fpj_sim.errors import FaultSpecError
 
 CHANNELS = ("temperature", "force", "torque")
@@ -72,7 +72,7 @@ class Fault:
             msg = f"fault magnitude must be finite (torque jump > -1): {self}"
             raise FaultSpecError(msg)
 
-    def window_mask(self, times_s: FloatArray, sample_period_s: float) -> FloatArray:
+    def window_mask(self, times_s: FloatArray, sample_period_s: float) -> BoolArray:
         """Samples (at ``times_s`` after the time base) that the fault hits."""
         if self.duration_s > 0:
             end = self.start_s + self.duration_s
@@ -138,7 +138,7 @@ class FaultInjector:
 
     def _masks(
         self, channel: str, times_s: FloatArray, sample_period_s: float
-    ) -> list[tuple[Fault, FloatArray]]:
+    ) -> list[tuple[Fault, BoolArray]]:
         if self.reference_s is None or not self.config.faults:
             return []
         rel = np.asarray(times_s, dtype=float) - self.reference_s
@@ -150,7 +150,7 @@ class FaultInjector:
                     out.append((fault, mask))
         return out
 
-    def _count(self, fault: Fault, mask: FloatArray) -> None:
+    def _count(self, fault: Fault, mask: BoolArray) -> None:
         key = f"{fault.channel}:{fault.kind}"
         self.injected[key] = self.injected.get(key, 0) + int(np.count_nonzero(mask))
 
@@ -163,7 +163,7 @@ class FaultInjector:
                 self._count(fault, mask)
         return factor
 
-    def dropped(self, times_s: FloatArray, sample_period_s: float) -> FloatArray:
+    def dropped(self, times_s: FloatArray, sample_period_s: float) -> BoolArray:
         """Temperature samples lost by the TMS link (bool per sample)."""
         lost = np.zeros(len(times_s), dtype=bool)
         for fault, mask in self._masks("temperature", times_s, sample_period_s):

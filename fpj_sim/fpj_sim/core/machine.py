@@ -198,7 +198,7 @@ class MachineSim:
         cfg = self.config
         self._dt = cfg.sample_period_s
         self._n = cfg.samples_per_tick
-        self._rel = np.arange(self._n + 1) * self._dt
+        self._rel: FloatArray = np.arange(self._n + 1, dtype=np.float64) * self._dt
         self._tick_index = 0
         self._pending_job: WeldJobSpec | None = None
         self._sample_index = 0
@@ -628,12 +628,14 @@ class MachineSim:
             sample_times, self._dt
         )
         power = spindle_power_w(torque_true, speeds[:-1])
+        contact = force_true > 0.0
         if isinstance(self._thermal, ThermalNetwork):
+            # core/plant.py types the mask as a float array (it takes it as bool)
             temps = self._thermal.step_block(
-                power, feed_rate, force_true > 0.0, contact_factor=contact_factor
+                power, feed_rate, contact.astype(np.float64), contact_factor=contact_factor
             )
         else:
-            temps = self._thermal.step_block(power, feed_rate, force_true > 0.0)
+            temps = self._thermal.step_block(power, feed_rate, contact)
         readings = self._thermocouple.step_block(temps)
         if self._weld is not None and self.phase in RUNNING:
             self._weld.max_thermocouple_c = max(

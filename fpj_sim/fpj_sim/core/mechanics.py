@@ -36,10 +36,10 @@ def friction_torque_nm(
     effective_radius_mm: float = TOOL_DIAMETER_MM / 2.0,
 ) -> FloatArray:
     """Torque of a flat tool face ``M = (2/3) mu F_a R_eff``, N·m (uniform contact pressure)."""
-    force = np.asarray(axial_force_n, dtype=float)
+    force = np.asarray(axial_force_n, dtype=np.float64)
     return (
         (2.0 / 3.0)
-        * np.asarray(friction_coefficient, dtype=float)
+        * np.asarray(friction_coefficient, dtype=np.float64)
         * force
         * (effective_radius_mm * 1e-3)
     )

@@ -6,6 +6,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 FloatArray = NDArray[np.float64]
+#: a per-sample mask (contact, fault windows, lost samples)
+BoolArray = NDArray[np.bool_]
 
 
 def first_order_response(

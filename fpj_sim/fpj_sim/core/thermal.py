@@ -7,14 +7,15 @@ import math
 import numpy as np
 
 from fpj_sim.core.materials import AMBIENT_C, ThermalPlantParams
-from fpj_sim.core.signals import FloatArray, first_order_response
+from fpj_sim.core.signals import BoolArray, FloatArray, first_order_response
 
 RPM_TO_RAD_S = 2.0 * math.pi / 60.0
 
 
 def spindle_power_w(torque_nm: FloatArray | float, speed_rpm: FloatArray | float) -> FloatArray:
     """Spindle power ``P = M n 2 pi / 60``, W (eq. (15)); ``n`` in 1/min, ``M`` in N·m."""
-    return np.asarray(torque_nm, dtype=float) * np.asarray(speed_rpm, dtype=float) * RPM_TO_RAD_S
+    torque = np.asarray(torque_nm, dtype=np.float64)
+    return torque * np.asarray(speed_rpm, dtype=np.float64) * RPM_TO_RAD_S
 
 
 def equilibrium_temperature_c(
@@ -28,9 +29,9 @@ def equilibrium_temperature_c(
 
     It is the temperature eq. (7) relaxes to (its steady state) for constant P and v.
     """
-    v = np.asarray(feed_rate_mm_min, dtype=float)
+    v = np.asarray(feed_rate_mm_min, dtype=np.float64)
     return (
-        params.c1_c_per_w * np.asarray(power_w, dtype=float)
+        params.c1_c_per_w * np.asarray(power_w, dtype=np.float64)
         + params.c2_c_min_per_mm * v
         + params.c3_c_min2_per_mm2 * v * v
         + params.c4 * ambient_c
@@ -85,7 +86,7 @@ class ThermalPlant:
         self.temperature_c = self.ambient_c if temperature_c is None else temperature_c
 
     def step_block(
-        self, power_w: FloatArray, feed_rate_mm_min: float, contact: FloatArray
+        self, power_w: FloatArray, feed_rate_mm_min: float, contact: BoolArray
     ) -> FloatArray:
         """Integrate one block of samples; returns the ``n + 1`` temperatures incl. the start.
 
