@@ -5,7 +5,9 @@ plumbing of :class:`~fpj_control.mpc_node.MpcNode`. Every step of its sim-time t
 it publishes ``MpcDiagnostics`` and, while ``WeldStatus.force_control_active``, a
 ``PlungeCommand``, then acks the step for the lock-step protocol (docs/design.md). Set-point:
 the force Setpoint topic (latest finite value of this weld) over the job's
-``force_setpoint_n`` over the parameter.
+``force_setpoint_n`` over the parameter. The set-point range, the depth range and the depth
+rate lie within the machine profile (parameter ``machine_profile``; docs/control.md,
+"Machine profile").
 """
 
 from __future__ import annotations
@@ -15,6 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from fpj_common import topics
+from fpj_common.machine_profile import MachineProfile
 from fpj_common.node_main import run_node
 from fpj_common.params import ParamSpec
 from fpj_control.core.controller_common import ControllerStepResult
@@ -25,6 +28,7 @@ from fpj_control.core.force_model import (
     default_force_model_path,
     load_force_model,
 )
+from fpj_control.core.machine_limits import check_force_limits
 from fpj_control.core.profiles import force_config
 from fpj_control.mpc_node import (
     PROFILE_PARAM,
@@ -35,46 +39,50 @@ from fpj_control.mpc_node import (
 )
 from fpj_interfaces.msg import ForceTorque, PlungeCommand, ToolTemperature
 
-#: the plunge axis' limits (Heller MCH 250 as simulated, docs/sim.md: depth −5..1.5 mm,
-#: 2 mm/s, F_set 500..5000 N); the rate keeps a margin for the axis' own lag
-DEPTH_MIN, DEPTH_MAX, MAX_RATE = -5.0, 1.5, 1.5
-PARAMS = (
-    PROFILE_PARAM,
-    ParamSpec("model_path", "", "force model YAML ('' = the package's pehd_6082 file)"),
-    ParamSpec(
-        "force_setpoint_n",
-        2000.0,
-        "F_set (no job/topic), N; the range also bounds topic set-points",
-        min=500.0,
-        max=5000.0,
-    ),
-    ParamSpec(
-        "step_s", 0.05, "controller step dt, s (a whole number of ticks)", min=0.005, max=0.2
-    ),
-    ParamSpec(
-        "tick_s",
-        0.05,
-        "machine tick, s: acked every tick in lock-step (keeps runs bit-identical)",
-        min=0.001,
-        max=0.2,
-    ),
-    ParamSpec("prediction_horizon", 12, "n_p >= 1 steps", min=1, max=500),
-    ParamSpec("control_horizon", 3, "n_c, 1 <= n_c <= n_p", min=1, max=500),
-    ParamSpec("depth_min_mm", -1.0, "lowest depth command, mm", min=DEPTH_MIN, max=DEPTH_MAX),
-    ParamSpec("depth_max_mm", 1.2, "deepest depth command, mm", min=DEPTH_MIN, max=DEPTH_MAX),
-    ParamSpec("depth_rate_max_mm_s", 1.0, "|dE_t/dt| limit, mm/s", min=0.001, max=MAX_RATE),
-    ParamSpec("force_weight", 1.0, "weight on (F - F_set)^2 per (100 N)^2", min=1e-6, max=1e6),
-    ParamSpec("depth_move_weight", 0.05, "weight per (0.01 mm)^2 of move", min=0.0, max=1e6),
-    ParamSpec("overshoot_limit_n", 150.0, "soft F <= F_set + limit, N", min=1.0, max=5000.0),
-    ParamSpec("temperature_scheduling", True, "gain K(T) from the measured temperature"),
-    ParamSpec("runout_filter", "fit", "run-out removal: 'fit' or 'mean'"),
-    ParamSpec("force_stale_after_s", 0.1, "force older -> hold, s", min=0.001, max=10.0),
-    ParamSpec("temperature_stale_after_s", 0.5, "T_F older -> hold, s", min=0.001, max=10.0),
-    ParamSpec(
-        "detect_frozen_sensors", True, "samples repeating one value beyond the stale limit: hold"
-    ),
-    ParamSpec("depth_stale_after_s", 0.1, "axis state older -> hold, s", min=0.001, max=10.0),
-)
+
+def params(machine: MachineProfile) -> tuple[ParamSpec, ...]:
+    """The node's parameters; the set-point, depth and rate ranges are the machine's."""
+    depth = {"min": machine.depth_min_mm, "max": machine.depth_max_mm}
+    rate_max = machine.plunge_command_rate_max_mm_s
+    return (
+        PROFILE_PARAM,
+        ParamSpec("model_path", "", "force model YAML ('' = the package's pehd_6082 file)"),
+        ParamSpec(
+            "force_setpoint_n",
+            2000.0,
+            "F_set (no job/topic), N; the range also bounds topic set-points",
+            min=machine.force_min_n,
+            max=machine.force_max_n,
+        ),
+        ParamSpec(
+            "step_s", 0.05, "controller step dt, s (a whole number of ticks)", min=0.005, max=0.2
+        ),
+        ParamSpec(
+            "tick_s",
+            0.05,
+            "machine tick, s: acked every tick in lock-step (keeps runs bit-identical)",
+            min=0.001,
+            max=0.2,
+        ),
+        ParamSpec("prediction_horizon", 12, "n_p >= 1 steps", min=1, max=500),
+        ParamSpec("control_horizon", 3, "n_c, 1 <= n_c <= n_p", min=1, max=500),
+        ParamSpec("depth_min_mm", -1.0, "lowest depth command, mm", **depth),
+        ParamSpec("depth_max_mm", 1.2, "deepest depth command, mm", **depth),
+        ParamSpec("depth_rate_max_mm_s", 1.0, "|dE_t/dt| limit, mm/s", min=0.001, max=rate_max),
+        ParamSpec("force_weight", 1.0, "weight on (F - F_set)^2 per (100 N)^2", min=1e-6, max=1e6),
+        ParamSpec("depth_move_weight", 0.05, "weight per (0.01 mm)^2 of move", min=0.0, max=1e6),
+        ParamSpec("overshoot_limit_n", 150.0, "soft F <= F_set + limit, N", min=1.0, max=5000.0),
+        ParamSpec("temperature_scheduling", True, "gain K(T) from the measured temperature"),
+        ParamSpec("runout_filter", "fit", "run-out removal: 'fit' or 'mean'"),
+        ParamSpec("force_stale_after_s", 0.1, "force older -> hold, s", min=0.001, max=10.0),
+        ParamSpec("temperature_stale_after_s", 0.5, "T_F older -> hold, s", min=0.001, max=10.0),
+        ParamSpec(
+            "detect_frozen_sensors",
+            True,
+            "samples repeating one value beyond the stale limit: hold",
+        ),
+        ParamSpec("depth_stale_after_s", 0.1, "axis state older -> hold, s", min=0.001, max=10.0),
+    )
 
 
 def model_file(path: str) -> Path:
@@ -92,7 +100,7 @@ SPEC = MpcNodeSpec(
     controller="force",
     status_flag="force_control_active",
     setpoint="force_setpoint_n",
-    params=PARAMS,
+    params=params,
     load_model=load_model,
     config_type=ForceControllerConfig,
     controller_type=ForceController,
@@ -101,6 +109,7 @@ SPEC = MpcNodeSpec(
     diagnostics_topic=topics.FORCE_MPC_DIAGNOSTICS,
     setpoint_topic=topics.FORCE_SETPOINT,
     make_config=force_config,
+    machine_check=check_force_limits,
     samples=(
         SampleInput(ForceTorque, topics.FORCE_TORQUE, "axial_force_n", "force"),
         SampleInput(ToolTemperature, topics.TOOL_TEMPERATURE, "temperature_c", "temperature"),

@@ -1,7 +1,10 @@
 """The node plumbing both MPC nodes share (``temperature_mpc``, ``force_mpc``; docs/design.md).
 
-:class:`MpcNode` declares the parameters (refusing to start on invalid ones, rebuilding the
-controller on an accepted live change and re-creating the timer when the step changed),
+:class:`MpcNode` loads the machine profile its ``machine_profile`` parameter names
+(:mod:`fpj_common.machine_profile`; the ranges of the limit parameters come from it, and a
+controller whose limits reach beyond it is refused), declares the parameters (refusing to start
+on invalid ones, rebuilding the controller on an accepted live change and re-creating the timer
+when the step changed),
 buffers the sensor sample blocks that arrive between two steps, keeps the latest axis state
 and weld status and runs one controller step per tick of its sim-time timer:
 
@@ -37,7 +40,8 @@ from rclpy.node import Node
 
 from fpj_common import qos, topics
 from fpj_common.lockstep import LockstepParticipant
-from fpj_common.params import ParamSpec, declare_parameters
+from fpj_common.machine_profile import MachineProfile
+from fpj_common.params import ParamSpec, declare_machine_profile, declare_parameters
 from fpj_common.stamps import from_seconds, to_seconds
 from fpj_control.conversions import diagnostics_msg, sample_block
 from fpj_control.core.controller_common import ControllerStepResult
@@ -79,7 +83,8 @@ class MpcNodeSpec:
         status_flag: the ``WeldStatus`` flag that activates the controller.
         setpoint: the name of the set-point, both of its parameter and of its ``WeldJob``
             field (e.g. ``force_setpoint_n``).
-        params: the parameters.
+        params: the parameters of a machine profile (the limit parameters' ranges are the
+            machine's).
         load_model: parameter values -> the controller's model (raises ``ValueError``).
         config_type: the controller's config: ``config_type(model=..., **values)`` with the
             parameter values that are its fields (raises ``ValueError``).
@@ -92,13 +97,15 @@ class MpcNodeSpec:
             parameter; ``None``: ``config_type(model=..., **values)``.
         check: extra validation of a complete parameter set (raises ``ValueError``), e.g.
             the set-point parameter against the material's range.
+        machine_check: ``machine_check(config, machine)`` refuses a controller config whose
+            limits reach beyond the machine profile (raises ``ValueError``).
     """
 
     node_name: str
     controller: str
     status_flag: str
     setpoint: str
-    params: Sequence[ParamSpec]
+    params: Callable[[MachineProfile], Sequence[ParamSpec]]
     load_model: Callable[[dict[str, Any]], object]
     config_type: type
     controller_type: Callable[[Any], Any]
@@ -109,6 +116,7 @@ class MpcNodeSpec:
     samples: Sequence[SampleInput]
     make_config: Callable[..., object] | None = None
     check: Callable[[dict[str, Any]], None] | None = None
+    machine_check: Callable[[Any, MachineProfile], None] | None = None
 
 
 #: the parameter that selects the controller profile (``core/profiles.py``)
@@ -120,22 +128,27 @@ PROFILE_PARAM = ParamSpec(
 )
 
 
-def node_settings(spec: MpcNodeSpec, values: dict[str, Any]) -> NodeSettings[Any]:
+def node_settings(
+    spec: MpcNodeSpec, machine: MachineProfile, values: dict[str, Any]
+) -> NodeSettings[Any]:
     """Parameter values -> settings (the controller's config and the set-point parameter).
 
     Raises:
-        ControlError: a value is invalid or the model file cannot be read (a ``ValueError``).
+        ControlError: a value is invalid, the model file cannot be read or the controller's
+            limits reach beyond the machine profile (a ``ValueError``).
     """
     if spec.check is not None:
         spec.check(values)
     fields = {f.name for f in dataclasses.fields(spec.config_type)}
-    kwargs = {p.name: values[p.name] for p in spec.params if p.name in fields}
+    kwargs = {name: value for name, value in values.items() if name in fields}
     model = spec.load_model(values)
     if spec.make_config is None:
         config = spec.config_type(model=model, **kwargs)
     else:
         profile = values.get(PROFILE_PARAM.name, DEFAULT_PROFILE)
         config = spec.make_config(profile, model=model, **kwargs)
+    if spec.machine_check is not None:
+        spec.machine_check(config, machine)
     step_s = float(config.step_s)
     wake_s = float(values.get("tick_s", step_s))
     ticks = step_s / wake_s
@@ -169,8 +182,11 @@ class MpcNode(Node):
         spec = self.spec
         super().__init__(spec.node_name, **node_kwargs)
         try:
+            #: the machine's limits (read-only parameter ``machine_profile``)
+            self.machine_profile: MachineProfile = declare_machine_profile(self)
+            self.params: tuple[ParamSpec, ...] = tuple(spec.params(self.machine_profile))
             self.settings: NodeSettings[Any] = declare_parameters(
-                self, spec.params, partial(node_settings, spec), self._apply
+                self, self.params, partial(node_settings, spec, self.machine_profile), self._apply
             )
         except ValueError:
             self.destroy_node()  # run_node prints the reason, one line
@@ -228,7 +244,7 @@ class MpcNode(Node):
         Default: outside the range of the set-point parameter. One that is taken may still
         be limited when it is used (:meth:`limit_setpoint`).
         """
-        (spec,) = (p for p in self.spec.params if p.name == self.spec.setpoint)
+        (spec,) = (p for p in self.params if p.name == self.spec.setpoint)
         return not spec.min <= value <= spec.max
 
     def limit_setpoint(self, value: float) -> tuple[float, str]:
@@ -244,7 +260,7 @@ class MpcNode(Node):
 
     def _on_setpoint(self, msg: Setpoint) -> None:
         """Take a topic set-point unless it is refused; NaN hands back."""
-        (spec,) = (p for p in self.spec.params if p.name == self.spec.setpoint)
+        (spec,) = (p for p in self.params if p.name == self.spec.setpoint)
         value = float(msg.value)
         if not math.isnan(value) and self.topic_setpoint_refused(value):
             self.setpoints_rejected += 1

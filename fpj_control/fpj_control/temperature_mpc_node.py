@@ -9,7 +9,9 @@ job's ``temperature_setpoint_c`` over the parameter, limited to the set-point ra
 weld's material (the job's material in ``WeldStatus``, else the ``material`` parameter; the
 material database :mod:`fpj_common.materials`), with the reason in ``MpcDiagnostics``. The
 MPC keeps T_F below that material's T_F limit less ``limit_margin_c`` as its own soft
-constraint (docs/control.md, "T_F limit").
+constraint (docs/control.md, "T_F limit"). Its speed band and acceleration limit lie within
+the spindle limits of the machine profile (parameter ``machine_profile``; docs/control.md,
+"Machine profile").
 """
 
 from __future__ import annotations
@@ -20,11 +22,13 @@ from pathlib import Path
 from typing import Any
 
 from fpj_common import topics
+from fpj_common.machine_profile import MachineProfile
 from fpj_common.materials import COMBINATIONS, MaterialCombination, get_combination
 from fpj_common.node_main import run_node
 from fpj_common.params import ParamSpec
 from fpj_control.core.controller_common import ControllerStepResult
 from fpj_control.core.filters import SampleBlock
+from fpj_control.core.machine_limits import check_temperature_limits
 from fpj_control.core.profiles import temperature_config
 from fpj_control.core.temperature_controller import (
     TemperatureController,
@@ -46,43 +50,51 @@ from fpj_control.mpc_node import (
 from fpj_interfaces.msg import ForceTorque, SpindleCommand, ToolTemperature
 
 NAN = math.nan
-#: the spindle's limits (Heller MCH 250 as simulated, docs/sim.md): commands beyond them
-#: would only be clamped by the machine, so the controller may not be set beyond them
-MAX_SPEED, MAX_ACCEL = 2000.0, 1000.0
-PARAMS = (
-    PROFILE_PARAM,
-    ParamSpec("model_path", "", "temperature model YAML ('' = the package's pehd_6082 file)"),
-    ParamSpec("material", "pehd_6082", "material combination until a WeldStatus names the job's"),
-    ParamSpec(
-        "temperature_setpoint_c",
-        250.0,
-        "T_F set-point (no job/topic), degC; within the material's set-point range",
-        min=30.0,
-        max=420.0,
-    ),
-    ParamSpec("step_s", 0.1, "controller step dt, s", min=0.01, max=1.0),
-    ParamSpec("prediction_horizon", 80, "n_p >= 1 steps", min=1, max=500),
-    ParamSpec("control_horizon", 20, "n_c, 1 <= n_c <= n_p", min=1, max=500),
-    ParamSpec("tau_s", NAN, "time constant tau override, s (NaN = model file)"),
-    ParamSpec("c1_c_per_w", NAN, "c1 override, degC/W (NaN = model file)"),
-    ParamSpec("acceleration_limit_rpm_s", 500.0, "|u| limit, 1/min/s", min=1.0, max=MAX_ACCEL),
-    ParamSpec("speed_min_rpm", 150.0, "n_min, 1/min", min=0.0, max=MAX_SPEED),
-    ParamSpec("speed_max_rpm", 1200.0, "n_max, 1/min", min=1.0, max=MAX_SPEED),
-    ParamSpec("temperature_weight", 0.1, "weight on (T_F - T_set)^2, 1/K^2", min=0, max=1e3),
-    ParamSpec("overshoot_limit_c", 2.0, "soft T_F <= T_set + limit, K", min=0.1, max=100.0),
-    ParamSpec("temperature_max_c", 500.0, "soft T_F maximum, degC", min=50.0, max=1000.0),
-    ParamSpec(
-        "limit_margin_c",
-        13.0,
-        "soft T_F <= the weld material's T_F limit - margin, K",
-        min=0.5,
-        max=50.0,
-    ),
-    ParamSpec(
-        "detect_frozen_sensors", True, "samples repeating one value beyond the stale limit: hold"
-    ),
-    ParamSpec("stale_after_s", 0.5, "data older than this -> safe move, s", min=0.01, max=10.0),
-)
+
+
+def params(machine: MachineProfile) -> tuple[ParamSpec, ...]:
+    """The node's parameters; the speed and acceleration ranges are the machine's spindle's."""
+    speed_max, accel_max = machine.spindle_speed_max_rpm, machine.spindle_acceleration_max_rpm_s
+    return (
+        PROFILE_PARAM,
+        ParamSpec("model_path", "", "temperature model YAML ('' = the package's pehd_6082 file)"),
+        ParamSpec(
+            "material", "pehd_6082", "material combination until a WeldStatus names the job's"
+        ),
+        ParamSpec(
+            "temperature_setpoint_c",
+            250.0,
+            "T_F set-point (no job/topic), degC; within the material's set-point range",
+            min=30.0,
+            max=420.0,
+        ),
+        ParamSpec("step_s", 0.1, "controller step dt, s", min=0.01, max=1.0),
+        ParamSpec("prediction_horizon", 80, "n_p >= 1 steps", min=1, max=500),
+        ParamSpec("control_horizon", 20, "n_c, 1 <= n_c <= n_p", min=1, max=500),
+        ParamSpec("tau_s", NAN, "time constant tau override, s (NaN = model file)"),
+        ParamSpec("c1_c_per_w", NAN, "c1 override, degC/W (NaN = model file)"),
+        ParamSpec("acceleration_limit_rpm_s", 500.0, "|u| limit, 1/min/s", min=1.0, max=accel_max),
+        ParamSpec("speed_min_rpm", 150.0, "n_min, 1/min", min=0.0, max=speed_max),
+        ParamSpec("speed_max_rpm", 1200.0, "n_max, 1/min", min=1.0, max=speed_max),
+        ParamSpec("temperature_weight", 0.1, "weight on (T_F - T_set)^2, 1/K^2", min=0, max=1e3),
+        ParamSpec("overshoot_limit_c", 2.0, "soft T_F <= T_set + limit, K", min=0.1, max=100.0),
+        ParamSpec("temperature_max_c", 500.0, "soft T_F maximum, degC", min=50.0, max=1000.0),
+        ParamSpec(
+            "limit_margin_c",
+            13.0,
+            "soft T_F <= the weld material's T_F limit - margin, K",
+            min=0.5,
+            max=50.0,
+        ),
+        ParamSpec(
+            "detect_frozen_sensors",
+            True,
+            "samples repeating one value beyond the stale limit: hold",
+        ),
+        ParamSpec(
+            "stale_after_s", 0.5, "data older than this -> safe move, s", min=0.01, max=10.0
+        ),
+    )
 
 
 def model_file(path: str) -> Path:
@@ -122,7 +134,7 @@ SPEC = MpcNodeSpec(
     controller="temperature",
     status_flag="temperature_control_active",
     setpoint="temperature_setpoint_c",
-    params=PARAMS,
+    params=params,
     load_model=load_model,
     config_type=TemperatureControllerConfig,
     controller_type=TemperatureController,
@@ -136,6 +148,7 @@ SPEC = MpcNodeSpec(
         SampleInput(ForceTorque, topics.FORCE_TORQUE, "torque_nm", "torque"),
     ),
     check=check_params,
+    machine_check=check_temperature_limits,
 )
 
 

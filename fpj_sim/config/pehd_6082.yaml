@@ -2,6 +2,7 @@
 # Use: ros2 run fpj_sim machine --ros-args --params-file $(ros2 pkg prefix fpj_sim)/share/fpj_sim/config/pehd_6082.yaml
 machine:
   ros__parameters:
+    machine_profile: heller_mch250      # limits: share/fpj_common/config/machines/<name>.yaml (or a path)
     material: pehd_6082                 # preset of jobs that leave WeldJob.material empty
     clock_mode: realtime            # realtime | lockstep
     real_time_factor: 1.0           # sim s per wall s (realtime)

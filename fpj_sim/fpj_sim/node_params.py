@@ -2,10 +2,11 @@
 
 from __future__ import annotations
 
-from fpj_common.params import ParamSpec
+from fpj_common.params import MACHINE_PROFILE_PARAM, ParamSpec
 from fpj_sim.core.settings import DEFAULT_PARTICIPANTS
 
 SPECS = (
+    MACHINE_PROFILE_PARAM,
     ParamSpec("clock_mode", "realtime", "realtime (wall timer) or lockstep"),
     ParamSpec("real_time_factor", 1.0, "sim s per wall s (realtime)", 0.01, 100.0),
     ParamSpec("lockstep_participants", list(DEFAULT_PARTICIPANTS), "nodes to wait for"),

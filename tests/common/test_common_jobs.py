@@ -7,12 +7,12 @@ import math
 import pytest
 
 from fpj_common.jobs import WeldJobSpec, resolve_job, target_problem, validate_job
+from fpj_common.machine_profile import default_machine_profile
 from fpj_common.materials import COMBINATIONS, get_combination
-from fpj_sim.core.config import MachineLimits
 from fpj_sim.core.machine import MachineSim
 from fpj_thermal.core.feedforward import required_tool_temperature_c
 
-LIMITS = MachineLimits()
+LIMITS = default_machine_profile()
 
 
 @pytest.mark.parametrize("name", sorted(COMBINATIONS))

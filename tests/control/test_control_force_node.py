@@ -18,9 +18,10 @@ def _seconds(stamp) -> float:
 
 
 def _default(name: str):
-    from fpj_control.force_mpc_node import PARAMS
+    from fpj_common.machine_profile import default_machine_profile
+    from fpj_control.force_mpc_node import params
 
-    return next(p.default for p in PARAMS if p.name == name)
+    return next(p.default for p in params(default_machine_profile()) if p.name == name)
 
 
 def _make_node(context, **params):

@@ -213,5 +213,7 @@ def test_setpoint_range_lies_below_the_mpcs_limit_bound() -> None:
         top = c.temperature_setpoint_range_c[1]
         assert top + cfg.overshoot_limit_c <= c.tool_temperature_limit_c - cfg.limit_margin_c
     node = pytest.importorskip("fpj_control.temperature_mpc_node")  # needs rclpy
-    (spec,) = [p for p in node.PARAMS if p.name == "limit_margin_c"]
+    from fpj_common.machine_profile import default_machine_profile
+
+    (spec,) = [p for p in node.params(default_machine_profile()) if p.name == "limit_margin_c"]
     assert spec.default == cfg.limit_margin_c

@@ -1,10 +1,15 @@
-"""Configuration of the simulated machine: limits, weld cycle, plant, sensors, faults."""
+"""Configuration of the simulated machine: limits, weld cycle, plant, sensors, faults.
+
+The limits are the machine profile's (:mod:`fpj_common.machine_profile`, one YAML per machine;
+the simulated Heller MCH 250 by default): the same file the controllers read.
+"""
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, fields
 
+from fpj_common.machine_profile import MachineProfile, default_machine_profile
 from fpj_sim.core.faults import FaultConfig
 from fpj_sim.core.materials import AMBIENT_C
 from fpj_sim.core.mechanics import ForceDynamics
@@ -26,52 +31,6 @@ PLANT_MODELS = ("physical", "ideal")
 
 
 @dataclass(frozen=True)
-class MachineLimits:
-    """Limits of the machine (wider than the controllers' own constraints).
-
-    Attributes:
-        spindle_speed_max_rpm: highest spindle speed, 1/min.
-        spindle_acceleration_max_rpm_s: largest |dn/dt|, 1/min/s.
-        depth_min_mm: highest tool position (most negative depth), mm.
-        depth_max_mm: deepest plunge, mm below the surface.
-        plunge_rate_max_mm_s: largest |dE_t/dt| under plunge commands, mm/s.
-        feed_rate_max_mm_min: fastest feed, mm/min.
-        force_min_n: smallest allowed F_set, N.
-        force_max_n: largest allowed F_set, N.
-        n_start_min_rpm: smallest allowed n_start, 1/min.
-        seam_length_min_mm: seams must be longer than this (60 mm run-in + 10 mm run-out), mm.
-        seam_length_max_mm: longest seam (travel of the table), mm.
-    """
-
-    spindle_speed_max_rpm: float = 2000.0
-    spindle_acceleration_max_rpm_s: float = 1000.0
-    depth_min_mm: float = -5.0
-    depth_max_mm: float = 1.5
-    plunge_rate_max_mm_s: float = 2.0
-    feed_rate_max_mm_min: float = 1500.0
-    force_min_n: float = 500.0
-    force_max_n: float = 5000.0
-    n_start_min_rpm: float = 50.0
-    seam_length_min_mm: float = 70.0
-    seam_length_max_mm: float = 1000.0
-
-    def __post_init__(self) -> None:
-        _require_finite(self)
-        ok = (
-            self.spindle_speed_max_rpm > self.n_start_min_rpm > 0
-            and self.spindle_acceleration_max_rpm_s > 0
-            and self.depth_min_mm < 0 < self.depth_max_mm
-            and self.plunge_rate_max_mm_s > 0
-            and self.feed_rate_max_mm_min > 0
-            and 0 < self.force_min_n < self.force_max_n
-            and 0 < self.seam_length_min_mm < self.seam_length_max_mm
-        )
-        if not ok:
-            msg = f"machine limits are inconsistent: {self}"
-            raise ConfigError(msg)
-
-
-@dataclass(frozen=True)
 class CycleConfig:
     """The machine's own motions and the weld-cycle thresholds (docs/design.md, "Weld cycle").
 
@@ -85,7 +44,8 @@ class CycleConfig:
         plunge_timeout_s: abort if the feed has not started this long after the start, s.
         retract_depth_mm: where the tool goes on withdraw / abort, mm.
         retract_rate_mm_s: retract rate, mm/s.
-        schedule_acceleration_rpm_s: spindle ramp of the machine's own speed changes, 1/min/s.
+        schedule_acceleration_rpm_s: spindle ramp of the machine's own speed changes, 1/min/s
+            (the spindle keeps it within the profile's acceleration limit).
         status_period_s: WeldStatus period while a weld runs, s.
         force_hold_s: plunge commands silent this long while expected -> hold depth, s.
         force_abort_s: ... this long -> abort, s.
@@ -150,7 +110,8 @@ class MachineConfig:
         ambient_c: room temperature T_inf, degC.
         free_cooling_tau_s: tool cooling time constant out of contact, s.
         idle_seed: seed of the noise before the first weld.
-        limits: machine limits.
+        limits: the machine profile (its limits: what the machine clamps to and checks
+            jobs against).
         cycle: weld cycle settings.
         force: depth -> force dynamics and run-out.
         sensors: sensor properties.
@@ -168,7 +129,7 @@ class MachineConfig:
     ambient_c: float = AMBIENT_C
     free_cooling_tau_s: float = 30.0
     idle_seed: int = 0
-    limits: MachineLimits = field(default_factory=MachineLimits)
+    limits: MachineProfile = field(default_factory=default_machine_profile)
     cycle: CycleConfig = field(default_factory=CycleConfig)
     force: ForceDynamics = field(default_factory=ForceDynamics)
     sensors: SensorConfig = field(default_factory=SensorConfig)
@@ -198,9 +159,14 @@ class MachineConfig:
         if self.idle_seed < 0:
             msg = "idle_seed must be >= 0"
             raise ConfigError(msg)
-        if self.cycle.retract_depth_mm < self.limits.depth_min_mm:
-            msg = "retract depth lies above the axis range"
-            raise ConfigError(msg)
+        limits, cycle = self.limits, self.cycle
+        for name in ("approach_start_depth_mm", "retract_depth_mm"):
+            if getattr(cycle, name) < limits.depth_min_mm:
+                msg = (
+                    f"cycle {name} {getattr(cycle, name):g} mm lies above the axis range of "
+                    f"machine profile {limits.name} (depth_min_mm {limits.depth_min_mm:g})"
+                )
+                raise ConfigError(msg)
 
     @property
     def samples_per_tick(self) -> int:

@@ -6,6 +6,8 @@ from collections.abc import Mapping
 from dataclasses import dataclass, replace
 from typing import Any
 
+from fpj_common.errors import MachineProfileError
+from fpj_common.machine_profile import DEFAULT_MACHINE, load_machine_profile
 from fpj_sim.core.config import MachineConfig
 from fpj_sim.core.faults import parse_faults
 from fpj_sim.core.materials import get_preset
@@ -61,7 +63,11 @@ def build_settings(values: Mapping[str, Any]) -> NodeSettings:
         ConfigError: a value or a combination is invalid (the reason says which).
         UnknownMaterialError: ``material`` is not a preset.
     """
-    base = MachineConfig()
+    try:
+        limits = load_machine_profile(str(values.get("machine_profile", DEFAULT_MACHINE)))
+    except MachineProfileError as exc:
+        raise ConfigError(str(exc)) from None
+    base = MachineConfig(limits=limits)
     cycle = replace(
         base.cycle,
         force_hold_s=float(values["watchdog_force_hold_s"]),

@@ -9,3 +9,7 @@ class CommonError(ValueError):
 
 class MaterialError(CommonError):
     """A material combination is unknown, or a material value is inconsistent."""
+
+
+class MachineProfileError(CommonError):
+    """A machine profile is unknown, unreadable or has invalid limits."""

@@ -3,9 +3,10 @@
 Any StartWeld server (the simulated machine, a real machine's driver) resolves a job with
 :func:`resolve_job` and refuses it when :func:`validate_job` names a reason. The material
 checks use the material database (:mod:`fpj_common.materials`); the machine's own ranges come
-in as :class:`MachineRanges`; whether a T_J / melt-depth target is reachable below the
-material's T_F limit needs a process model, which comes in as a
-:data:`RequiredToolTemperature` function (fpj_thermal's feed-forward provides one).
+in as :class:`MachineRanges` (a machine profile, :mod:`fpj_common.machine_profile`); whether a
+T_J / melt-depth target is reachable below the material's T_F limit needs a process model,
+which comes in as a :data:`RequiredToolTemperature` function (fpj_thermal's feed-forward
+provides one).
 """
 
 from __future__ import annotations
@@ -25,7 +26,7 @@ DEFAULT_SEAM_LENGTH_MM = 200.0
 
 
 class MachineRanges(Protocol):
-    """The machine limits a job is checked against (e.g. fpj_sim's ``MachineLimits``)."""
+    """The machine limits a job is checked against (a machine profile's)."""
 
     @property
     def feed_rate_max_mm_min(self) -> float:

@@ -27,6 +27,8 @@ from rclpy.exceptions import (
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
+from fpj_common.machine_profile import DEFAULT_MACHINE, MachineProfile, load_machine_profile
+
 T = TypeVar("T")
 
 
@@ -115,3 +117,28 @@ def declare_parameters(
 
     node.add_on_set_parameters_callback(on_set)
     return config
+
+
+#: the machine profile parameter of every node that enforces the machine's limits (the
+#: simulated machine, both MPC nodes): fixed for the node's life
+MACHINE_PROFILE_PARAM = ParamSpec(
+    "machine_profile",
+    DEFAULT_MACHINE,
+    "machine profile: a name (share/fpj_common/config/machines/<name>.yaml) or a YAML path; "
+    "its limits bound the commands and the limit parameters",
+    read_only=True,
+)
+
+
+def declare_machine_profile(node: Node) -> MachineProfile:
+    """Declare :data:`MACHINE_PROFILE_PARAM` on ``node`` and load the profile it names.
+
+    Raises:
+        ValueError: the profile is unknown, unreadable or invalid (one line).
+    """
+    return declare_parameters(
+        node,
+        (MACHINE_PROFILE_PARAM,),
+        lambda values: load_machine_profile(values[MACHINE_PROFILE_PARAM.name]),
+        lambda profile: None,  # read-only: never changes
+    )

@@ -15,8 +15,8 @@ from typing import Any
 import numpy as np
 
 from fpj_bringup.faults.model import CYCLE, EPS, LIMITS, TICK_S
+from fpj_common.machine_profile import MachineProfile
 from fpj_common.phases import FINISHED, WeldPhase
-from fpj_sim.core.config import MachineLimits
 
 
 def stamp_ns(data: bytes) -> int:
@@ -58,7 +58,7 @@ def command_violations(
     spindle: Sequence[Any],
     plunge: Sequence[Any],
     axis: Sequence[Any],
-    limits: MachineLimits = LIMITS,
+    limits: MachineProfile = LIMITS,
     *,
     tick_s: float = TICK_S,
     retract_rate_mm_s: float = CYCLE.retract_rate_mm_s,

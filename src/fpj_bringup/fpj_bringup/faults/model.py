@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from fpj_bringup.faults.errors import FaultCaseError
-from fpj_sim.core.config import CycleConfig, MachineConfig, MachineLimits
+from fpj_sim.core.config import CycleConfig, MachineConfig
 
 #: where a trigger's time counts from (CONTACT: force control on; END: the weld is over)
 TRIGGERS = ("IDLE", "PLUNGE", "CONTACT", "FEED", "WITHDRAW", "END")
@@ -32,7 +32,8 @@ ACTION_KINDS = (
 )
 FINAL_PHASES = ("DONE", "ABORTED", "REJECTED")
 CONTROLLERS = ("temperature", "force")
-LIMITS = MachineLimits()
+#: the simulated machine's limits (its machine profile, the Heller MCH 250 by default)
+LIMITS = MachineConfig().limits
 #: the simulated machine's tick, s (a plunge command may move the axis one rate step per tick)
 TICK_S = MachineConfig().tick_s
 CYCLE = CycleConfig()
