@@ -9,10 +9,12 @@ import numpy as np
 import pytest
 
 from fpj_control.core.filters import SampleBlock, SampleBuffer
+from fpj_control.core.profiles import temperature_config
 from fpj_control.core.temperature_controller import (
     TemperatureController,
     TemperatureControllerConfig,
 )
+from fpj_control.core.temperature_model import TABLE2_PEHD_6082
 from fpj_control.errors import ControlError, MpcConfigError
 
 DT = 0.1
@@ -114,6 +116,16 @@ def test_bumpless_start_and_nan_stale_fallbacks() -> None:
         torque=SampleBlock.of(2.501, 0.001, [25.0] * 100),
     )
     assert not resumed.fallback
+
+
+@pytest.mark.parametrize(("speed_rpm", "expected"), [(50.0, 500.0), (1900.0, -500.0)])
+def test_a_speed_far_outside_the_band_moves_back_at_the_acceleration_limit(
+    speed_rpm: float, expected: float
+) -> None:
+    """More than one step outside [n_min, n_max] (e.g. n_start 50): |u| stays <= u_max."""
+    for profile in ("fpj", "paper"):
+        ctl = TemperatureController(temperature_config(profile, model=TABLE2_PEHD_6082))
+        assert _step(ctl, 1.0, speed_rpm=speed_rpm).acceleration_rpm_s == expected
 
 
 def test_forced_solver_failure_gives_safe_move() -> None:

@@ -681,5 +681,6 @@ class TemperatureController:
         lo = max(-cfg.acceleration_limit_rpm_s, (cfg.speed_min_rpm - speed_rpm) / cfg.step_s)
         hi = min(cfg.acceleration_limit_rpm_s, (cfg.speed_max_rpm - speed_rpm) / cfg.step_s)
         if lo > hi:  # outside the band by more than one step can repair: move back at full rate
-            return hi if speed_rpm > cfg.speed_max_rpm else lo
+            top = cfg.acceleration_limit_rpm_s
+            return -top if speed_rpm > cfg.speed_max_rpm else top
         return min(max(u, lo), hi)
