@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import math
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -273,13 +274,16 @@ def test_engine_domains(tmp_path: Path) -> None:
             parse_domains(bad)
     with pytest.raises(EngineError, match="domains"):
         EngineOptions(workers=4, domains=(60, 61))
-    # a second process may not take the domain this one holds
-    mine = worker_domain((201, 202))
-    code = "from fpj_bringup.studies.engine import worker_domain;print(worker_domain((201, 202)))"
+    # a second process may not take the domain this one holds (a pair of this run's own, so
+    # two test runs on one machine do not compete for it)
+    low = 201 + 2 * (int(os.environ["FPJ_TEST_DOMAIN_ID"]) % 15)
+    pair = (low, low + 1)
+    mine = worker_domain(pair)
+    code = f"from fpj_bringup.studies.engine import worker_domain;print(worker_domain({pair}))"
     other = subprocess.run(
         [sys.executable, "-c", code], capture_output=True, text=True, check=True
     ).stdout.strip()
-    assert {mine, int(other)} == {201, 202}
+    assert {mine, int(other)} == set(pair)
 
 
 @pytest.mark.parametrize(
