@@ -8,10 +8,10 @@ float64 setpoint                # reference (degC or N)
 float64 measurement             # filtered measurement used (degC or N)
 float64 disturbance_estimate    # estimated output disturbance (degC or N)
 float64 applied_input           # first move sent (1/min/s or mm)
-float64 solve_time_ms           # OSQP solve time, ms
-string solver_status            # OSQP status text
-int32 solver_status_val         # OSQP status value
-uint32 iterations               # OSQP iterations
+float64 solve_time_ms           # wall time of the condensing and the QP solve(s), ms
+string solver_status            # status text of the solver whose plan this is (DAQP, or OSQP as its fallback), or why no solver ran
+int32 solver_status_val         # DAQP's exit flag (1 optimal), or OSQP's status value (1 solved) when the OSQP fallback solved the step; 0 when no solver ran
+uint32 iterations               # solver iterations of the step (DAQP's plus the OSQP fallback's)
 float64 cost                    # QP objective value
 float64 step_s                  # controller step, s (spacing of the horizon arrays)
 float64[] predicted_output      # predicted output over the prediction horizon
