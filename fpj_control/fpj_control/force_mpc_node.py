@@ -16,7 +16,7 @@ import math
 from pathlib import Path
 from typing import Any
 
-from fpj_common import topics
+from fpj_common import participants, topics
 from fpj_common.machine_profile import MachineProfile
 from fpj_common.node_main import run_node
 from fpj_common.params import ParamSpec
@@ -96,7 +96,7 @@ def load_model(values: dict[str, Any]) -> ForceModelParams:
 
 
 SPEC = MpcNodeSpec(
-    node_name="force_mpc",
+    node_name=participants.FORCE_MPC,
     controller="force",
     status_flag="force_control_active",
     setpoint="force_setpoint_n",

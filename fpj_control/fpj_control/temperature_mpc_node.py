@@ -21,7 +21,7 @@ import math
 from pathlib import Path
 from typing import Any
 
-from fpj_common import topics
+from fpj_common import participants, topics
 from fpj_common.machine_profile import MachineProfile
 from fpj_common.materials import COMBINATIONS, MaterialCombination, get_combination
 from fpj_common.node_main import run_node
@@ -130,7 +130,7 @@ def check_params(values: dict[str, Any]) -> None:
 
 
 SPEC = MpcNodeSpec(
-    node_name="temperature_mpc",
+    node_name=participants.TEMPERATURE_MPC,
     controller="temperature",
     status_flag="temperature_control_active",
     setpoint="temperature_setpoint_c",

@@ -13,7 +13,7 @@ from rclpy.parameter import Parameter
 from rclpy.publisher import Publisher
 from rosgraph_msgs.msg import Clock
 
-from fpj_common import qos, topics
+from fpj_common import participants, qos, topics
 from fpj_common.node_main import run_node
 from fpj_common.params import declare_parameters
 from fpj_common.stamps import from_seconds, to_seconds
@@ -47,7 +47,7 @@ class MachineNode(Node):
 
     def __init__(self, **kwargs: Any) -> None:
         """Declare parameters (refuse to start on bad ones), set up topics and the ticker."""
-        super().__init__("machine", **kwargs)
+        super().__init__(participants.MACHINE, **kwargs)
         if self.get_parameter("use_sim_time").value is not False:
             raise ConfigError(SIM_TIME_REFUSED)
         self.add_on_set_parameters_callback(self._refuse_sim_time)

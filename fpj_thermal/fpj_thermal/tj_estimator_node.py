@@ -12,7 +12,7 @@ from typing import Any
 
 from rclpy.node import Node
 
-from fpj_common import qos, topics
+from fpj_common import participants, qos, topics
 from fpj_common.lockstep import LockstepParticipant
 from fpj_common.node_main import run_node
 from fpj_common.params import declare_parameters
@@ -34,7 +34,7 @@ class TjEstimatorNode(Node):
 
     def __init__(self, **node_kwargs: Any) -> None:
         """Create the node (``node_kwargs`` go to ``Node``: context, parameter_overrides)."""
-        super().__init__("tj_estimator", **node_kwargs)
+        super().__init__(participants.TJ_ESTIMATOR, **node_kwargs)
         self.p = declare_parameters(self, PARAMS, build, self._apply)
         self.lockstep = LockstepParticipant(self, step_s=self.p["update_period_s"])
         self.phase, self.weld_id, self.x_mm, self.v_mm_min = WeldPhase.IDLE, "", 0.0, 0.0

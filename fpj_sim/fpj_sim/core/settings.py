@@ -8,14 +8,15 @@ from typing import Any
 
 from fpj_common.errors import MachineProfileError
 from fpj_common.machine_profile import DEFAULT_MACHINE, load_machine_profile
+from fpj_common.participants import LOCKSTEP_PARTICIPANTS
 from fpj_sim.core.config import MachineConfig
 from fpj_sim.core.faults import parse_faults
 from fpj_sim.core.materials import get_preset
 from fpj_sim.errors import ConfigError
 
 CLOCK_MODES = ("realtime", "lockstep")
-#: the lock-step participants of the full graph (node names)
-DEFAULT_PARTICIPANTS = ("force_mpc", "temperature_mpc", "tj_estimator")
+#: the lock-step participants of the full graph (node names, fpj_common.participants)
+DEFAULT_PARTICIPANTS = LOCKSTEP_PARTICIPANTS
 
 
 @dataclass(frozen=True)
