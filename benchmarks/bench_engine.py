@@ -25,10 +25,10 @@ import tempfile
 import time
 from pathlib import Path
 
-from fpj_bringup.campaign import campaign_rows
-from fpj_bringup.studies.engine import EngineOptions, WeldEngine, default_domains, worker_domain
-from fpj_bringup.studies.montecarlo import WeldSpec, draw_seed, run_weld
-from fpj_bringup.studies.uncertainty import load_model
+from fpj_studies.campaign import campaign_rows
+from fpj_studies.engine import EngineOptions, WeldEngine, default_domains, worker_domain
+from fpj_studies.montecarlo import WeldSpec, draw_seed, run_weld
+from fpj_studies.uncertainty import load_model
 
 
 def specs(count: int, seam_length_mm: float, out: Path) -> list[WeldSpec]:
@@ -44,7 +44,7 @@ def on_engine(workers: int, welds: list[WeldSpec]) -> tuple[float, float, float]
     """(cluster start s, wall s of the welds, summed task s) on a local cluster."""
     with WeldEngine(EngineOptions(workers=workers)) as engine:
         # warm the workers (imports) as a long study would have them
-        engine.client.run(__import__, "fpj_bringup.studies.montecarlo")
+        engine.client.run(__import__, "fpj_studies.montecarlo")
         lines, run = engine.map_ordered(run_weld, [(s.key, (s,)) for s in welds])
         assert all(line["phase"] == "DONE" for line in lines), [w["message"] for w in lines]
         return engine.startup_s, run.wall_time_s, run.task_time_s

@@ -15,18 +15,18 @@ import math
 import time
 from dataclasses import dataclass, replace
 
-from fpj_bringup.identify_force import (
+from fpj_common.jobs import WeldJobSpec
+from fpj_control.core.force_controller import ForceController, ForceControllerConfig, RunoutFilter
+from fpj_control.core.force_model import discretize_force_model, force_matrices, steady_state
+from fpj_control.core.temperature_controller import TemperatureController
+from fpj_sim.core.machine import MachineSim, TickOutput
+from fpj_studies.identify_force import (
     machine_blocks,
     mpc_force_law,
     run_weld,
     steps_per_tick,
     weld_kpis,
 )
-from fpj_common.jobs import WeldJobSpec
-from fpj_control.core.force_controller import ForceController, ForceControllerConfig, RunoutFilter
-from fpj_control.core.force_model import discretize_force_model, force_matrices, steady_state
-from fpj_control.core.temperature_controller import TemperatureController
-from fpj_sim.core.machine import MachineSim, TickOutput
 
 CFG = ForceControllerConfig()
 MODEL = CFG.model

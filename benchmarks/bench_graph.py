@@ -13,8 +13,8 @@ from __future__ import annotations
 import tempfile
 from pathlib import Path
 
-from fpj_bringup.graph import GraphOptions, InProcessGraph
 from fpj_common.jobs import WeldJobSpec
+from fpj_studies.graph import GraphOptions, InProcessGraph
 
 
 def run(executor: str, seam_length_mm: float, out: Path) -> tuple[float, float]:

@@ -6,7 +6,7 @@ Usage (in the workspace, ``source scripts/env.sh``)::
     python scripts/calibrate_plant.py --check    # only print the targets of the table as is
 
 The thermal network of PE-HD / EN AW-6082-T6 is adjusted until the eq. (7) fit of the
-simulated Table 1 protocol returns Table 2 (``fpj_bringup.plant_calibration``); the two
+simulated Table 1 protocol returns Table 2 (``fpj_studies.plant_calibration``); the two
 other material combinations are derived from it by their layer properties. Disturbance
 amplitudes are taken from the table as they are (their calibration against Table 4's sigma
 uses ``fpj-campaign``, docs/sim.md). Deterministic: seed 1 like ``fpj-sysid run``.
@@ -19,8 +19,10 @@ import sys
 from dataclasses import replace
 from pathlib import Path
 
-from fpj_bringup.campaign import compare, write_tables
-from fpj_bringup.plant_calibration import (
+from fpj_sim.core.config import MachineConfig
+from fpj_sim.core.plant_table import PLANT_TABLE
+from fpj_studies.campaign import compare, write_tables
+from fpj_studies.plant_calibration import (
     calibrate_thermal,
     campaign_sigma_ratios,
     derive_row,
@@ -31,8 +33,6 @@ from fpj_bringup.plant_calibration import (
     summary,
     write_table,
 )
-from fpj_sim.core.config import MachineConfig
-from fpj_sim.core.plant_table import PLANT_TABLE
 
 TABLE_PATH = (
     Path(__file__).resolve().parent.parent / "fpj_sim" / "fpj_sim" / "core" / "plant_table.py"

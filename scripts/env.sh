@@ -20,6 +20,7 @@ export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST
 export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-$((100 + $$ % 100))}"
 export FPJ_ROOT="$_fpj_root"
 unset _fpj_root
-# the workspace's command-line tools (fpj-weld, fpj-bag, fpj-replay, fpj-sysid, fpj-campaign); ros2 run
-# finds them in the same folder (ros2 run fpj_bringup fpj-bag ...)
-export PATH="$FPJ_ROOT/install/fpj_bringup/lib/fpj_bringup:$PATH"
+# the workspace's command-line tools on PATH: fpj-bag, fpj-replay, fpj-sysid (fpj_tools), fpj-weld,
+# fpj-campaign, fpj-faults, fpj-identify-force (fpj_studies); ros2 run finds them in the same
+# folders (ros2 run fpj_tools fpj-bag ...)
+export PATH="$FPJ_ROOT/install/fpj_tools/lib/fpj_tools:$FPJ_ROOT/install/fpj_studies/lib/fpj_studies:$PATH"

@@ -1,4 +1,5 @@
-"""Shared test fixtures: DDS kept on this machine, private rclpy contexts, spinning helpers.
+"""Shared test fixtures: DDS kept on this machine, private rclpy contexts, spinning helpers,
+synthetic weld bags.
 
 The environment is fixed here, before any test imports rclpy: discovery only on localhost and
 a ROS domain of this test run's own, so parallel runs and other machines never see each other.
@@ -16,6 +17,13 @@ from typing import Any
 import pytest
 
 from fpj_common.dds import use_fpj_dds_profiles
+from fpj_recording.bag.synthetic import (
+    SyntheticWeld,
+    SyntheticWeldConfig,
+    generate_weld,
+    write_weld_bag,
+)
+from fpj_recording.bag.writer import WeldBagConfig
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 
@@ -78,3 +86,32 @@ def spin_until(
 def spin() -> Callable[..., bool]:
     """The :func:`spin_until` helper as a fixture."""
     return spin_until
+
+
+# synthetic welds and the bags written from them (the recording and tools tests)
+
+
+@pytest.fixture(scope="session")
+def weld() -> SyntheticWeld:
+    """A complete synthetic weld (100 mm seam at 600 mm/min, all WELD_TOPICS)."""
+    return generate_weld(SyntheticWeldConfig())
+
+
+@pytest.fixture(scope="session")
+def aborted_weld() -> SyntheticWeld:
+    """A weld aborted at 80 mm of a 100 mm seam (window ends with FEED)."""
+    return generate_weld(SyntheticWeldConfig(weld_id="aborted-80", abort_at_mm=80.0, seed=3))
+
+
+@pytest.fixture(scope="session")
+def mcap_bag(weld: SyntheticWeld, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """``weld`` written as a closed MCAP bag."""
+    out = tmp_path_factory.mktemp("mcap")
+    return write_weld_bag(weld, WeldBagConfig(out)).path
+
+
+@pytest.fixture(scope="session")
+def sqlite_bag(weld: SyntheticWeld, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """``weld`` written as a closed sqlite3 bag."""
+    out = tmp_path_factory.mktemp("sqlite3")
+    return write_weld_bag(weld, WeldBagConfig(out, storage="sqlite3")).path

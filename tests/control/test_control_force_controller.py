@@ -9,14 +9,6 @@ import math
 import numpy as np
 import pytest
 
-from fpj_bringup.identify_force import (
-    WeldTrace,
-    machine_blocks,
-    mpc_force_law,
-    revolution_mean_force_n,
-    run_weld,
-    weld_kpis,
-)
 from fpj_common.jobs import WeldJobSpec
 from fpj_control.core.filters import SampleBlock
 from fpj_control.core.force_controller import (
@@ -30,6 +22,14 @@ from fpj_sim.core.config import MachineConfig
 from fpj_sim.core.machine import MachineSim
 from fpj_sim.core.materials import get_preset
 from fpj_sim.core.mechanics import softening_factor
+from fpj_studies.identify_force import (
+    WeldTrace,
+    machine_blocks,
+    mpc_force_law,
+    revolution_mean_force_n,
+    run_weld,
+    weld_kpis,
+)
 
 CFG = ForceControllerConfig()
 RATE_STEP_MM = CFG.depth_rate_max_mm_s * CFG.step_s

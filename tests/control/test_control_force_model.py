@@ -8,11 +8,6 @@ import numpy as np
 import pytest
 from scipy import signal
 
-from fpj_bringup.identify_force import (
-    fit_force_model,
-    prediction_fit_percent,
-    run_step_test,
-)
 from fpj_control.core.force_model import (
     ForceModelParams,
     default_force_model_path,
@@ -28,6 +23,11 @@ from fpj_control.core.force_model import (
 from fpj_control.errors import ModelFileError, ModelParameterError
 from fpj_sim.core.materials import get_preset
 from fpj_sim.core.mechanics import softening_factor
+from fpj_studies.identify_force import (
+    fit_force_model,
+    prediction_fit_percent,
+    run_step_test,
+)
 
 PARAMS = ForceModelParams(
     gain_ref_n_per_mm=5000.0,

@@ -14,7 +14,7 @@ import pytest
 
 pytest.importorskip("rclpy")
 
-from fpj_bringup.faults import (
+from fpj_studies.faults import (
     CASES,
     QUICK,
     Action,

@@ -23,7 +23,9 @@ PYTHON_PACKAGES = {
     "fpj_control": REPO_ROOT / "fpj_control",
     "fpj_thermal": REPO_ROOT / "fpj_thermal",
     "fpj_common": REPO_ROOT / "src" / "fpj_common",
-    "fpj_bringup": REPO_ROOT / "src" / "fpj_bringup",
+    "fpj_recording": REPO_ROOT / "src" / "fpj_recording",
+    "fpj_tools": REPO_ROOT / "src" / "fpj_tools",
+    "fpj_studies": REPO_ROOT / "src" / "fpj_studies",
 }
 
 
@@ -46,16 +48,9 @@ EXPECTED_EXECUTABLES = {
     "fpj_sim": {"machine"},
     "fpj_control": {"force_mpc", "temperature_mpc"},
     "fpj_thermal": {"tj_estimator"},
-    "fpj_bringup": {
-        "weld_recorder",
-        "fpj-bag",
-        "fpj-weld",
-        "fpj-campaign",
-        "fpj-sysid",
-        "fpj-faults",
-        "fpj-identify-force",
-        "fpj-replay",
-    },
+    "fpj_recording": {"weld_recorder"},
+    "fpj_tools": {"fpj-bag", "fpj-replay", "fpj-sysid"},
+    "fpj_studies": {"fpj-weld", "fpj-campaign", "fpj-faults", "fpj-identify-force"},
 }
 
 

@@ -8,9 +8,9 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from fpj_bringup.identify_force import revolution_average as tick_average
-from fpj_bringup.identify_force import revolution_mean_force_n
 from fpj_common.signals import revolution_average
+from fpj_studies.identify_force import revolution_average as tick_average
+from fpj_studies.identify_force import revolution_mean_force_n
 
 # 600 1/min: one revolution = 0.1 s = 100 samples at 1 kHz; run-out +-50 N around 2000 N
 T = np.arange(2000) * 1e-3

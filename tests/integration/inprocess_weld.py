@@ -14,11 +14,11 @@ import sys
 import tempfile
 from pathlib import Path
 
-from fpj_bringup.bag.analysis import load_weld_series, weld_report
-from fpj_bringup.bag.reader import WeldBagReader
-from fpj_bringup.checks import Check, kpi_checks, recording_check
-from fpj_bringup.graph import GraphOptions, InProcessGraph
 from fpj_common.jobs import WeldJobSpec
+from fpj_recording.bag.analysis import load_weld_series, weld_report
+from fpj_recording.bag.reader import WeldBagReader
+from fpj_studies.checks import Check, kpi_checks, recording_check
+from fpj_studies.graph import GraphOptions, InProcessGraph
 
 #: the paper's Fig. 7 weld
 FIG7_JOB = WeldJobSpec(

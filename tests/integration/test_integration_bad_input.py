@@ -13,10 +13,10 @@ pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
 pytest.importorskip("rclpy")
 
-from fpj_bringup.bag.reader import WeldBagReader  # noqa: E402
-from fpj_bringup.errors import GraphError  # noqa: E402
-from fpj_bringup.graph import GraphOptions, InProcessGraph  # noqa: E402
 from fpj_common.jobs import WeldJobSpec  # noqa: E402
+from fpj_recording.bag.reader import WeldBagReader  # noqa: E402
+from fpj_studies.errors import GraphError  # noqa: E402
+from fpj_studies.graph import GraphOptions, InProcessGraph  # noqa: E402
 
 SHORT = {"feed_rate_mm_min": 750.0, "seam_length_mm": 80.0}
 
@@ -74,7 +74,7 @@ def test_fpj_weld_bad_options_one_line_no_weld(tmp_path: Path, args: list[str]) 
     args = [str(blocker) if a == "FILE" else a for a in args]
     t0 = time.monotonic()
     result = subprocess.run(
-        [sys.executable, "-m", "fpj_bringup.weld_main", "--seam-length", "100", *args],
+        [sys.executable, "-m", "fpj_studies.weld_main", "--seam-length", "100", *args],
         capture_output=True,
         text=True,
         timeout=120,
@@ -95,8 +95,9 @@ def test_fpj_weld_bad_options_one_line_no_weld(tmp_path: Path, args: list[str]) 
 def test_runners_check_the_output_folder_before_the_first_weld(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], tool: str, where: str
 ) -> None:
-    from fpj_bringup import campaign, sysid_main
-    from fpj_bringup.faults import cli as faults_cli
+    from fpj_studies import campaign
+    from fpj_studies.faults import cli as faults_cli
+    from fpj_tools import sysid_main
 
     blocker = tmp_path / "file"
     blocker.write_text("x")

@@ -38,7 +38,7 @@ def test_recorded_weld_decodes_with_the_independent_mcap_readers(
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
 
-    from fpj_bringup.bag.reader import WeldBagReader
+    from fpj_recording.bag.reader import WeldBagReader
 
     _, out = fig7_weld
     (bag,) = (p for p in out.rglob("metadata.yaml"))
@@ -63,10 +63,10 @@ def test_recorded_weld_decodes_with_the_independent_mcap_readers(
 
 
 def _short_weld_series(tmp_path: Path, executor: str) -> object:
-    from fpj_bringup.bag.analysis import load_weld_series
-    from fpj_bringup.bag.reader import WeldBagReader
-    from fpj_bringup.graph import GraphOptions, InProcessGraph
     from fpj_common.jobs import WeldJobSpec
+    from fpj_recording.bag.analysis import load_weld_series
+    from fpj_recording.bag.reader import WeldBagReader
+    from fpj_studies.graph import GraphOptions, InProcessGraph
 
     job = WeldJobSpec(feed_rate_mm_min=750.0, seam_length_mm=80.0, seed=3, weld_id="short")
     options = GraphOptions(

@@ -22,13 +22,13 @@ pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
 pytest.importorskip("rclpy")
 
-from fpj_bringup.bag.analysis import load_weld_series, weld_report  # noqa: E402
-from fpj_bringup.bag.reader import WeldBagReader  # noqa: E402
-from fpj_bringup.faults import get_case, run_case  # noqa: E402
-from fpj_bringup.graph import GraphOptions, InProcessGraph  # noqa: E402
 from fpj_common import topics  # noqa: E402
 from fpj_common.jobs import WeldJobSpec  # noqa: E402
 from fpj_common.materials import COMBINATIONS  # noqa: E402
+from fpj_recording.bag.analysis import load_weld_series, weld_report  # noqa: E402
+from fpj_recording.bag.reader import WeldBagReader  # noqa: E402
+from fpj_studies.faults import get_case, run_case  # noqa: E402
+from fpj_studies.graph import GraphOptions, InProcessGraph  # noqa: E402
 
 #: the goals and limits here were sized on the ideal plant (eq. (7)): on the physical plant
 #: our profile misses them (docs/sim.md, README), so these plumbing tests select it explicitly
@@ -36,7 +36,7 @@ IDEAL_PLANT = {"plant_model": "ideal"}
 
 
 def _weld_cli(*args: str, output: Path) -> subprocess.CompletedProcess[str]:
-    cmd = [sys.executable, "-m", "fpj_bringup.weld_main", "--quiet", "--output", str(output)]
+    cmd = [sys.executable, "-m", "fpj_studies.weld_main", "--quiet", "--output", str(output)]
     return subprocess.run(
         [*cmd, *args], capture_output=True, text=True, timeout=600, env=dict(os.environ)
     )
@@ -87,7 +87,7 @@ def test_unreachable_target_in_a_weld_is_clamped_flagged_and_reported(tmp_path: 
     assert report.target_unreachable and "target unreachable" in report.notes
     assert report.tool_temperature_max_c <= 290.0 and thermocouple_max <= 290.0
     cli = subprocess.run(
-        [sys.executable, "-m", "fpj_bringup.cli", "report", str(run.bag_path)],
+        [sys.executable, "-m", "fpj_tools.cli", "report", str(run.bag_path)],
         capture_output=True,
         text=True,
         timeout=120,

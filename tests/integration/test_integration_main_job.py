@@ -13,7 +13,7 @@ pytestmark = [pytest.mark.ros, pytest.mark.slow]
 def test_main_job_prints_the_seam_quality(tmp_path: Path) -> None:
     from ament_index_python.packages import get_package_prefix
 
-    exe = Path(get_package_prefix("fpj_bringup")) / "lib" / "fpj_bringup" / "fpj-weld"
+    exe = Path(get_package_prefix("fpj_studies")) / "lib" / "fpj_studies" / "fpj-weld"
     argv = ["--seam-length", "100", "--feed-rate", "750", "--quiet", "--output", str(tmp_path)]
     done = subprocess.run([str(exe), *argv], capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr

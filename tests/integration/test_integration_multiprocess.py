@@ -24,7 +24,7 @@ NODES = (
     ("fpj_control", "force_mpc", "force_mpc"),
     ("fpj_control", "temperature_mpc", "temperature_mpc"),
     ("fpj_thermal", "tj_estimator", "tj_estimator"),
-    ("fpj_bringup", "weld_recorder", "weld_recorder"),
+    ("fpj_recording", "weld_recorder", "weld_recorder"),
 )
 
 
@@ -50,10 +50,10 @@ def test_short_weld_with_every_node_in_its_own_process(
 ) -> None:
     from rclpy.node import Node
 
-    from fpj_bringup.bag.analysis import load_weld_series, phases_reached
-    from fpj_bringup.bag.reader import WeldBagReader
     from fpj_interfaces.msg import WeldJob
     from fpj_interfaces.srv import StartWeld
+    from fpj_recording.bag.analysis import load_weld_series, phases_reached
+    from fpj_recording.bag.reader import WeldBagReader
 
     bags = tmp_path / "bags"
     params = {

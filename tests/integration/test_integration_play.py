@@ -46,12 +46,12 @@ def test_estimates_arrive_on_sim_time_from_a_played_bag(
 ) -> None:
     from rclpy.node import Node
 
-    from fpj_bringup.bag.analysis import load_weld_series
-    from fpj_bringup.bag.reader import WeldBagReader
-    from fpj_bringup.graph import GraphOptions, InProcessGraph
     from fpj_common import qos
     from fpj_common.jobs import WeldJobSpec
     from fpj_interfaces.msg import ThermalEstimate
+    from fpj_recording.bag.analysis import load_weld_series
+    from fpj_recording.bag.reader import WeldBagReader
+    from fpj_studies.graph import GraphOptions, InProcessGraph
 
     job = WeldJobSpec(
         material="pehd_6082",
@@ -86,7 +86,7 @@ def test_estimates_arrive_on_sim_time_from_a_played_bag(
         assert spin(executor, lambda: "tj_estimator" in node.get_node_names(), 30.0)
         play = subprocess.Popen(
             [
-                _executable("fpj_bringup", "fpj-bag"),
+                _executable("fpj_tools", "fpj-bag"),
                 "play",
                 str(run.bag_path),
                 "--rate",
@@ -137,12 +137,12 @@ def test_estimates_arrive_on_sim_time_from_a_played_bag(
 
 
 def test_ctrl_c_stops_play_cleanly(tmp_path: Path) -> None:
-    from fpj_bringup.bag.synthetic import generate_weld, write_weld_bag
-    from fpj_bringup.bag.writer import WeldBagConfig
+    from fpj_recording.bag.synthetic import generate_weld, write_weld_bag
+    from fpj_recording.bag.writer import WeldBagConfig
 
     bag = write_weld_bag(generate_weld(), WeldBagConfig(tmp_path)).path
     play = subprocess.Popen(
-        [_executable("fpj_bringup", "fpj-bag"), "play", str(bag), "--delay", "0"],
+        [_executable("fpj_tools", "fpj-bag"), "play", str(bag), "--delay", "0"],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
     )

@@ -19,11 +19,11 @@ from pathlib import Path
 
 import numpy as np
 
-from fpj_bringup.bag.analysis import load_weld_series
-from fpj_bringup.bag.reader import WeldBagReader
-from fpj_bringup.graph import GraphOptions, InProcessGraph
 from fpj_common.jobs import WeldJobSpec
 from fpj_common.materials import get_combination
+from fpj_recording.bag.analysis import load_weld_series
+from fpj_recording.bag.reader import WeldBagReader
+from fpj_studies.graph import GraphOptions, InProcessGraph
 
 #: (material, feed rates): the paper's slowest and fastest per material, and 450 mm/min
 CASES = (

@@ -6,8 +6,8 @@ from pathlib import Path
 
 import pytest
 
-from fpj_bringup.campaign import CAMPAIGN_PROFILES, campaign_rows, run_campaign, write_tables
-from fpj_bringup.studies.engine import EngineOptions
+from fpj_studies.campaign import CAMPAIGN_PROFILES, campaign_rows, run_campaign, write_tables
+from fpj_studies.engine import EngineOptions
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 

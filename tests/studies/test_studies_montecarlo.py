@@ -20,8 +20,8 @@ from typing import Any
 
 import pytest
 
-from fpj_bringup.studies.engine import EngineOptions, WeldEngine
-from fpj_bringup.studies.montecarlo import (
+from fpj_studies.engine import EngineOptions, WeldEngine
+from fpj_studies.montecarlo import (
     PROFILES,
     StudyResult,
     draw_seed,
@@ -175,7 +175,7 @@ def test_an_interrupted_study_resumes_with_only_the_missing_welds(
         run_study(settings, model, out, engine=engine, progress=False, on_weld=interrupt)
     with (out / "welds.csv").open(newline="", encoding="utf-8") as f:
         assert sorted(line["key"] for line in csv.DictReader(f)) == sorted(done)
-    from fpj_bringup.errors import StudyError
+    from fpj_studies.errors import StudyError
 
     with pytest.raises(StudyError, match="--resume"):
         run_study(settings, model, out, engine=engine, progress=False)

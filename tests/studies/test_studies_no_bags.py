@@ -13,9 +13,9 @@ from pathlib import Path
 
 import pytest
 
-from fpj_bringup.campaign import campaign_rows
-from fpj_bringup.studies.montecarlo import WeldSpec, draw_seed, run_weld
-from fpj_bringup.studies.uncertainty import load_model
+from fpj_studies.campaign import campaign_rows
+from fpj_studies.montecarlo import WeldSpec, draw_seed, run_weld
+from fpj_studies.uncertainty import load_model
 
 pytestmark = pytest.mark.ros
 

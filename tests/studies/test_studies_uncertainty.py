@@ -13,9 +13,11 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from fpj_bringup.errors import EngineError, StudyError
-from fpj_bringup.studies.engine import EngineOptions, parse_domains, worker_domain
-from fpj_bringup.studies.montecarlo import (
+from fpj_sim.core.config import MachineConfig
+from fpj_sim.core.materials import get_preset
+from fpj_studies.engine import EngineOptions, parse_domains, worker_domain
+from fpj_studies.errors import EngineError, StudyError
+from fpj_studies.montecarlo import (
     _columns,
     _read_done,
     draw_seed,
@@ -24,9 +26,7 @@ from fpj_bringup.studies.montecarlo import (
     settling_distance_mm,
     study_settings,
 )
-from fpj_bringup.studies.uncertainty import default_model_path, load_model
-from fpj_sim.core.config import MachineConfig
-from fpj_sim.core.materials import get_preset
+from fpj_studies.uncertainty import default_model_path, load_model
 
 
 def _model_text(extra: str = "") -> str:
@@ -279,7 +279,7 @@ def test_engine_domains(tmp_path: Path) -> None:
     low = 201 + 2 * (int(os.environ["FPJ_TEST_DOMAIN_ID"]) % 15)
     pair = (low, low + 1)
     mine = worker_domain(pair)
-    code = f"from fpj_bringup.studies.engine import worker_domain;print(worker_domain({pair}))"
+    code = f"from fpj_studies.engine import worker_domain;print(worker_domain({pair}))"
     other = subprocess.run(
         [sys.executable, "-c", code], capture_output=True, text=True, check=True
     ).stdout.strip()
@@ -298,7 +298,7 @@ def test_engine_domains(tmp_path: Path) -> None:
 )
 def test_cli_bad_input_is_one_line_and_exit_2(argv: list[str], match: str) -> None:
     proc = subprocess.run(
-        [sys.executable, "-m", "fpj_bringup.campaign", *argv, "--output", "/tmp/fpj-none"],
+        [sys.executable, "-m", "fpj_studies.campaign", *argv, "--output", "/tmp/fpj-none"],
         capture_output=True,
         text=True,
         timeout=60,

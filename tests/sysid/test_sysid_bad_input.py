@@ -1,6 +1,6 @@
 """fpj-sysid on bags that cannot identify the model: one-line error, exit code 2, no traceback.
 
-Synthetic weld bags (``fpj_bringup.bag.synthetic``) stand for a real machine's recording: a
+Synthetic weld bags (``fpj_recording.bag.synthetic``) stand for a real machine's recording: a
 constant-speed weld (no speed step), a short seam (too short a stationary window) and bags
 with a needed topic left out. No ROS graph runs here.
 """
@@ -14,18 +14,18 @@ from pathlib import Path
 
 import pytest
 
-from fpj_bringup.bag.synthetic import (
+from fpj_common import topics
+from fpj_recording.bag.synthetic import (
     SyntheticWeld,
     SyntheticWeldConfig,
     generate_weld,
     write_weld_bag,
 )
-from fpj_bringup.bag.writer import WeldBagConfig
-from fpj_bringup.sysid_main import EXIT_ERROR, main
-from fpj_common import topics
+from fpj_recording.bag.writer import WeldBagConfig
+from fpj_tools.sysid_main import EXIT_ERROR, main
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
-EXECUTABLE = REPO_ROOT / "install" / "fpj_bringup" / "lib" / "fpj_bringup" / "fpj-sysid"
+EXECUTABLE = REPO_ROOT / "install" / "fpj_tools" / "lib" / "fpj_tools" / "fpj-sysid"
 
 
 def _bag(tmp_path: Path, name: str, weld: SyntheticWeld, *, drop: str = "") -> Path:
@@ -139,7 +139,7 @@ def test_installed_executable_reports_bad_input_without_traceback(
     tmp_path: Path, constant_speed_weld: SyntheticWeld
 ) -> None:
     if not EXECUTABLE.exists():
-        pytest.skip("workspace not built (install/fpj_bringup missing): bash scripts/setup.sh")
+        pytest.skip("workspace not built (install/fpj_tools missing): bash scripts/setup.sh")
     env = {**os.environ, "PYTHONPATH": os.pathsep.join(p for p in sys.path if p)}
     bad = _bag(tmp_path, "bags", constant_speed_weld, drop=topics.TOOL_TEMPERATURE)
     flat = _bag(tmp_path, "flat", constant_speed_weld)

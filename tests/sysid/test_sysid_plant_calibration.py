@@ -10,9 +10,9 @@ from __future__ import annotations
 
 import pytest
 
-from fpj_bringup.plant_calibration import SPEED_RANGE_RPM, identify, reachability
 from fpj_sim.core.config import MachineConfig
 from fpj_sim.core.plant_table import PLANT_TABLE
+from fpj_studies.plant_calibration import SPEED_RANGE_RPM, identify, reachability
 
 
 def test_identified_eq7_is_table2_within_10_percent_with_kappa_80_to_97() -> None:

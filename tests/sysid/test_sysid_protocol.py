@@ -25,16 +25,21 @@ msgs = pytest.importorskip("fpj_interfaces.msg")
 if not hasattr(msgs, "WeldStatus"):  # the source folder seen as a namespace package
     pytest.skip("fpj_interfaces not built: source scripts/env.sh", allow_module_level=True)
 
-from fpj_bringup.bag.analysis import (  # noqa: E402
+from fpj_control.core.sysid import FitResult, fit_temperature_model  # noqa: E402
+from fpj_control.core.temperature_model import (  # noqa: E402
+    TABLE2_PEHD_6082,
+    load_temperature_model,
+)
+from fpj_recording.bag.analysis import (  # noqa: E402
     StationaryWindowConfig,
     WeldSeries,
     load_weld_series,
     stationary_window,
     weld_report,
 )
-from fpj_bringup.bag.reader import WeldBagReader  # noqa: E402
-from fpj_bringup.checks import kpi_checks  # noqa: E402
-from fpj_bringup.sysid_main import (  # noqa: E402
+from fpj_recording.bag.reader import WeldBagReader  # noqa: E402
+from fpj_studies.checks import kpi_checks  # noqa: E402
+from fpj_tools.sysid_main import (  # noqa: E402
     EXIT_ERROR,
     EXIT_OK,
     FORCE_SETPOINT_N,
@@ -44,11 +49,6 @@ from fpj_bringup.sysid_main import (  # noqa: E402
     load_sets,
     main,
     run_protocol,
-)
-from fpj_control.core.sysid import FitResult, fit_temperature_model  # noqa: E402
-from fpj_control.core.temperature_model import (  # noqa: E402
-    TABLE2_PEHD_6082,
-    load_temperature_model,
 )
 
 _DOMAIN_BASE = 101 + (5 * int(os.environ.get("FPJ_TEST_DOMAIN_ID", "1"))) % 125
@@ -190,8 +190,8 @@ def test_cli_writes_the_model_the_mpc_loads_and_the_plot(
 def test_identified_model_meets_the_kpi_goals_of_the_default(
     cli_fit: CliFit, tmp_path: Path
 ) -> None:
-    from fpj_bringup.graph import GraphOptions, InProcessGraph
     from fpj_common.jobs import WeldJobSpec
+    from fpj_studies.graph import GraphOptions, InProcessGraph
 
     job = WeldJobSpec(  # the Fig. 7 weld of fpj-weld
         material="pehd_6082",

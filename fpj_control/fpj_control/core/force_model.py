@@ -15,7 +15,7 @@ the fractional dead time ``theta = (d - 1) dt + f`` gives the prediction model o
 with the input ``u`` = commanded plunge depth, mm. The gain multiplies the delayed depth where it
 enters the modes, so a gain scheduled per stage from the (predicted) temperature keeps the model
 linear in the states (an LTV model). Parameters are read from and written to YAML
-(``fpj_control/config/force_model_*.yaml``); ``fpj-identify-force`` (fpj_bringup) fits them to step
+(``fpj_control/config/force_model_*.yaml``); ``fpj-identify-force`` (fpj_studies) fits them to step
 tests on the simulated machine.
 """
 

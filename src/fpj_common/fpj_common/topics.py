@@ -29,7 +29,7 @@ FORCE_SETPOINT = "/fpj/control/force/setpoint"
 # thermal estimator (fpj_thermal)
 THERMAL_ESTIMATE = "/fpj/thermal/estimate"
 
-# weld recorder (fpj_bringup): what became of each weld's bag (DiagnosticArray, not recorded)
+# weld recorder (fpj_recording): what became of each weld's bag (DiagnosticArray, not recorded)
 RECORDER_DIAGNOSTICS = "/diagnostics"
 
 # lock-step bookkeeping (see docs/design.md)

@@ -1,0 +1,29 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>fpj_studies</name>
+  <version>0.1.0</version>
+  <description>fpj studies on the simulated machine: the in-process graph, fpj-weld (main job), fpj-campaign, fpj-faults, fpj-identify-force, the Monte Carlo study, the plant calibration.</description>
+  <maintainer email="fpj@example.org">fpj developers</maintainer>
+  <license>Apache-2.0</license>
+
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>fpj_interfaces</exec_depend>
+  <exec_depend>fpj_common</exec_depend>
+  <exec_depend>fpj_sim</exec_depend>
+  <exec_depend>fpj_control</exec_depend>
+  <exec_depend>fpj_thermal</exec_depend>
+  <exec_depend>fpj_recording</exec_depend>
+  <exec_depend>fpj_tools</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>python3-scipy</exec_depend>
+
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

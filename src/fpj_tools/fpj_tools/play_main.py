@@ -1,0 +1,168 @@
+"""``fpj-bag play``: publish a recorded bag's raw CDR with its types and QoS, and drive /clock.
+
+Thin rclpy part of :mod:`fpj_recording.bag.play`: one node (``fpj_bag_play``) with a publisher
+per played topic (the recorded type; the fpj QoS of ``fpj_common.qos`` -- the profile the
+recorder subscribed with -- for fpj topics, the bag's offered QoS for others, else reliable
+keep-last 100) and one on
+``/clock``. Nodes started separately with ``use_sim_time:=true`` (``ros2 run fpj_thermal
+tj_estimator --ros-args -p use_sim_time:=true``) run against it. Ctrl-C stops cleanly.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import time
+from pathlib import Path
+from typing import Any
+
+from fpj_common import qos, topics
+from fpj_recording.bag.errors import BagError, UnknownTypeError
+from fpj_recording.bag.play import PlayConfig, offered_qos, schedule, selected_topics
+from fpj_recording.bag.reader import WeldBagReader
+
+EXIT_OK = 0
+
+
+def add_play_parser(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -> None:
+    """Register ``fpj-bag play`` on the ``fpj-bag`` subparsers."""
+    play = sub.add_parser(
+        "play",
+        parents=[common],
+        help="publish a bag (raw CDR, recorded types and QoS) and drive /clock",
+        description="Publish a bag's messages as recorded and /clock from their log times, "
+        "so nodes with use_sim_time run against it.",
+    )
+    play.add_argument("bag", help="bag folder (or its .mcap / .db3 file)")
+    pace = play.add_mutually_exclusive_group()
+    pace.add_argument("--rate", type=float, default=1.0, help="sim s per wall s (default 1)")
+    pace.add_argument(
+        "--as-fast-as-possible", action="store_true", help="no pacing (subscribers may lag)"
+    )
+    play.add_argument("--topics", nargs="+", default=[], metavar="TOPIC", help="only these")
+    play.add_argument("--start", type=float, default=0.0, metavar="S", help="from S after start")
+    play.add_argument("--end", type=float, default=math.inf, metavar="S", help="to S after start")
+    play.add_argument(
+        "--delay",
+        type=float,
+        default=1.0,
+        metavar="S",
+        help="wall s to wait for subscribers to match before the first message (default 1)",
+    )
+    play.add_argument(
+        "--wait-for-subscribers",
+        action="store_true",
+        help="before the delay, wait until every played topic has a subscriber",
+    )
+    play.set_defaults(func=cmd_play)
+
+
+def cmd_play(args: argparse.Namespace) -> int:
+    """Play the bag; returns 0 at its end or on Ctrl-C."""
+    config = PlayConfig(
+        rate=args.rate,
+        as_fast_as_possible=args.as_fast_as_possible,
+        topics=tuple(args.topics),
+        start_s=args.start,
+        end_s=args.end,
+    )
+    if not (math.isfinite(args.delay) and args.delay >= 0.0):
+        msg = f"--delay must be >= 0 s, got {args.delay}"
+        raise BagError(msg)
+    with WeldBagReader(Path(args.bag), allow_truncated=args.allow_truncated) as reader:
+        types = selected_topics(reader, config)
+        return _play(reader, types, config, args.delay, wait=args.wait_for_subscribers)
+
+
+def _profile(topic: str, offered: Any) -> Any:
+    """The QoS: ``fpj_common.qos`` for fpj topics, else the offered one, else reliable 100."""
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+    if topic.startswith("/fpj/"):
+        return qos.profile_for(topic)
+    if offered is None:
+        return QoSProfile(
+            history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.RELIABLE
+        )
+    history = (
+        HistoryPolicy.KEEP_ALL if offered.history.name == "KEEP_ALL" else (HistoryPolicy.KEEP_LAST)
+    )
+    best_effort = offered.reliability.name == "BEST_EFFORT"
+    return QoSProfile(
+        history=history,
+        depth=max(int(offered.depth), 1),
+        reliability=ReliabilityPolicy.BEST_EFFORT if best_effort else ReliabilityPolicy.RELIABLE,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL
+        if offered.durability.name == "TRANSIENT_LOCAL"
+        else DurabilityPolicy.VOLATILE,
+    )
+
+
+def _play(
+    reader: WeldBagReader,
+    types: dict[str, str],
+    config: PlayConfig,
+    delay: float,
+    *,
+    wait: bool = False,
+) -> int:
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.node import Node
+    from rclpy.signals import SignalHandlerOptions
+    from rosgraph_msgs.msg import Clock
+
+    from fpj_common.dds import use_fpj_dds_profiles
+    from fpj_common.messages import message_class
+
+    classes = {}
+    for topic, msgtype in types.items():
+        try:
+            classes[topic] = message_class(msgtype)
+        except (ImportError, AttributeError, ValueError):
+            msg = f"{reader.path}: type {msgtype} of {topic} is not installed here"
+            raise UnknownTypeError(msg) from None
+    offered = offered_qos(reader)
+    use_fpj_dds_profiles()
+    context = Context()
+    # Ctrl-C raises KeyboardInterrupt here (rclpy's own handler would only shut the context)
+    rclpy.init(args=[], context=context, signal_handler_options=SignalHandlerOptions.NO)
+    node = None
+    played, clock_ns = 0, 0
+    try:
+        node = Node("fpj_bag_play", context=context)
+        pubs = {
+            topic: node.create_publisher(cls, topic, _profile(topic, offered.get(topic)))
+            for topic, cls in classes.items()
+        }
+        pub_clock = node.create_publisher(Clock, topics.CLOCK, qos.CLOCK)
+        while wait and any(p.get_subscription_count() == 0 for p in pubs.values()):
+            time.sleep(0.05)
+        time.sleep(delay)
+        pace = "as fast as possible" if config.as_fast_as_possible else f"at rate {config.rate:g}"
+        print(f"fpj-bag: playing {len(pubs)} topics of {reader.path} {pace}", flush=True)
+        wall0 = time.monotonic()
+        sim0: int | None = None
+        for item in schedule(reader, config):
+            if item.clock_ns is not None:
+                sim0 = item.clock_ns if sim0 is None else sim0
+                if not config.as_fast_as_possible:
+                    wait = wall0 + (item.clock_ns - sim0) * 1e-9 / config.rate - time.monotonic()
+                    if wait > 0:
+                        time.sleep(wait)
+                clock_ns = item.clock_ns
+                msg = Clock()
+                msg.clock.sec, msg.clock.nanosec = divmod(clock_ns, 1_000_000_000)
+                pub_clock.publish(msg)
+            pubs[item.message.topic].publish(item.message.data)
+            played += 1
+        time.sleep(0.2)  # let the last reliable samples go out before the writers go
+    except KeyboardInterrupt:
+        print(f"fpj-bag: play interrupted at {clock_ns * 1e-9:.3f} s after {played} messages")
+        return EXIT_OK
+    finally:
+        if node is not None:
+            node.destroy_node()
+        context.try_shutdown()
+    print(f"fpj-bag: played {played} messages, /clock up to {clock_ns * 1e-9:.3f} s")
+    return EXIT_OK
