@@ -23,11 +23,11 @@ from fpj_recording.bag.plot import plot_weld
 from fpj_recording.bag.quality import format_seam_table, seam_quality
 from fpj_recording.bag.reader import WeldBagReader
 from fpj_recording.bag.recording import output_dir_problem
+from fpj_recording.bag.table import format_report_table
 from fpj_sim.node_params import SPECS
 from fpj_studies.checks import kpi_checks, recording_check
 from fpj_studies.errors import GraphError, StudiesError
 from fpj_studies.graph import GraphOptions, InProcessGraph, Progress, WeldRun
-from fpj_tools.cli import format_report_table
 
 EXIT_OK, EXIT_ABORTED, EXIT_ERROR = 0, 1, 2
 #: the seed is a ``uint32`` of ``WeldJob.msg``

@@ -18,6 +18,7 @@ from fpj_recording.bag.analysis import StationaryWindowConfig, load_weld_series,
 from fpj_recording.bag.errors import BagError
 from fpj_recording.bag.quality import format_seam_table, seam_quality
 from fpj_recording.bag.reader import WeldBagReader
+from fpj_recording.bag.table import format_report_table
 from fpj_tools.cli_ext import add_quality_options, add_subcommands, melt_config
 
 if TYPE_CHECKING:
@@ -25,27 +26,6 @@ if TYPE_CHECKING:
 
 EXIT_OK = 0
 EXIT_ERROR = 2
-
-#: columns of the on-screen report table: (header, row key, format)
-REPORT_COLUMNS = (
-    ("weld", "weld_id", "{}"),
-    ("v mm/min", "feed_rate_mm_min", "{:.0f}"),
-    ("T_set °C", "temperature_setpoint_c", "{:.1f}"),
-    ("T_F °C", "tool_temperature_c_mean", "{:.1f}"),
-    ("σ_TF °C", "tool_temperature_c_std", "{:.2f}"),
-    ("F_set N", "force_setpoint_n", "{:.0f}"),
-    ("F_a N", "axial_force_n_mean", "{:.1f}"),
-    ("σ_Fa N", "axial_force_n_std", "{:.1f}"),
-    ("T_J °C", "joining_temperature_c_mean", "{:.1f}"),
-    ("melt mm", "melt_layer_thickness_mm_mean", "{:.2f}"),
-    ("T-MPC ms p95", "temperature_mpc_p95_ms", "{:.2f}"),
-    ("F-MPC ms p95", "force_mpc_p95_ms", "{:.2f}"),
-    ("clamps n/E_t", "clamps", "{}"),
-    ("phase", "final_phase", "{}"),
-    ("T_F max °C", "tool_temperature_max_c", "{:.1f}"),
-    ("T_set clamps", "setpoints_clamped", "{}"),
-    ("feed-forward", "target_unreachable", "{}"),
-)
 
 
 def _open(path: str, args: argparse.Namespace) -> WeldBagReader:
@@ -95,30 +75,6 @@ def _report(path: str, args: argparse.Namespace) -> dict[str, Any]:
         series = load_weld_series(reader)
     quality = seam_quality(series, melt_config(args), window)
     return {**weld_report(series, window).row(), **quality.row()}
-
-
-def _cell(row: dict[str, Any], key: str, fmt: str) -> str:
-    if key == "clamps":
-        return f"{row.get('spindle_commands_clamped', 0)}/{row.get('plunge_commands_clamped', 0)}"
-    if key == "target_unreachable":
-        return "target unreachable" if row.get(key) else "-"
-    value = row.get(key, "")
-    if isinstance(value, float) and not math.isfinite(value):
-        return "-"
-    try:
-        return fmt.format(value)
-    except (ValueError, TypeError):
-        return str(value)
-
-
-def format_report_table(rows: Sequence[dict[str, Any]]) -> str:
-    """The KPI rows of ``WeldReport.row()`` as an aligned text table."""
-    table = [[h for h, _, _ in REPORT_COLUMNS]]
-    table += [[_cell(row, key, fmt) for _, key, fmt in REPORT_COLUMNS] for row in rows]
-    widths = [max(len(r[i]) for r in table) for i in range(len(REPORT_COLUMNS))]
-    return "\n".join(
-        "  ".join(cell.rjust(w) for cell, w in zip(line, widths, strict=True)) for line in table
-    )
 
 
 def _json_safe(row: dict[str, Any]) -> dict[str, Any]:

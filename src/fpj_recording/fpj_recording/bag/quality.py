@@ -28,8 +28,11 @@ import numpy as np
 
 from .analysis import StationaryWindowConfig, WeldSeries, stationary_window
 from .errors import BagConfigError
+from .table import Column, DerivedCell, format_number, format_table
 
 if TYPE_CHECKING:
+    from collections.abc import Mapping, Sequence
+
     from numpy.typing import NDArray
 
 VERDICT_PASS, VERDICT_FAIL, VERDICT_NO_DATA = "PASS", "FAIL", "NO DATA"
@@ -225,7 +228,7 @@ def seam_quality(
 
 
 #: columns of the seam-quality table: (header, row key, format)
-SEAM_COLUMNS = (
+SEAM_COLUMNS: tuple[Column, ...] = (
     ("weld", "weld_id", "{}"),
     ("seam mm", "seam_range", "{}"),
     ("melt window mm", "seam_window", "{}"),
@@ -238,38 +241,21 @@ SEAM_COLUMNS = (
 )
 
 
-def _cell(row: dict[str, object], key: str, fmt: str) -> str:
-    def num(name: str, f: str) -> str:
-        value = row.get(name, math.nan)
-        return f.format(value) if isinstance(value, float | int) and math.isfinite(value) else "-"
-
-    ranges = {
-        "seam_range": ("seam_seam_start_mm", "seam_seam_end_mm", "{:.0f}"),
-        "seam_window": ("seam_window_min_mm", "seam_window_max_mm", "{:g}"),
-        "seam_melt_range": ("seam_melt_layer_min_mm", "seam_melt_layer_max_mm", "{:.2f}"),
-        "seam_tj_range": (
-            "seam_joining_temperature_min_c",
-            "seam_joining_temperature_max_c",
-            "{:.1f}",
-        ),
-    }
-    if key in ranges:
-        lo, hi, f = ranges[key]
-        return f"{num(lo, f)}..{num(hi, f)}"
-    value = row.get(key, "")
-    if isinstance(value, float) and not math.isfinite(value):
-        return "-"
-    try:
-        return fmt.format(value)
-    except (ValueError, TypeError):
-        return str(value)
+def _range(lo: str, hi: str, fmt: str) -> DerivedCell:
+    """A ``min..max`` cell of two row fields."""
+    return lambda row: f"{format_number(row.get(lo), fmt)}..{format_number(row.get(hi), fmt)}"
 
 
-def format_seam_table(rows: list[dict[str, object]]) -> str:
+_SEAM_DERIVED: dict[str, DerivedCell] = {
+    "seam_range": _range("seam_seam_start_mm", "seam_seam_end_mm", "{:.0f}"),
+    "seam_window": _range("seam_window_min_mm", "seam_window_max_mm", "{:g}"),
+    "seam_melt_range": _range("seam_melt_layer_min_mm", "seam_melt_layer_max_mm", "{:.2f}"),
+    "seam_tj_range": _range(
+        "seam_joining_temperature_min_c", "seam_joining_temperature_max_c", "{:.1f}"
+    ),
+}
+
+
+def format_seam_table(rows: Sequence[Mapping[str, object]]) -> str:
     """The seam-quality fields of report rows as an aligned text table."""
-    table = [[h for h, _, _ in SEAM_COLUMNS]]
-    table += [[_cell(row, key, fmt) for _, key, fmt in SEAM_COLUMNS] for row in rows]
-    widths = [max(len(r[i]) for r in table) for i in range(len(SEAM_COLUMNS))]
-    return "\n".join(
-        "  ".join(cell.rjust(w) for cell, w in zip(line, widths, strict=True)) for line in table
-    )
+    return format_table(rows, SEAM_COLUMNS, _SEAM_DERIVED)
