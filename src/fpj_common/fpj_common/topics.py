@@ -7,7 +7,7 @@ from __future__ import annotations
 
 CLOCK = "/clock"
 
-# machine (fpj_sim) outputs
+# machine outputs (the simulated machine, or a real one)
 FORCE_TORQUE = "/fpj/machine/force_torque"
 TOOL_TEMPERATURE = "/fpj/machine/tool_temperature"
 AXIS_STATE = "/fpj/machine/axis_state"

@@ -12,7 +12,7 @@ other recorded weld topics), and the outputs are compared with the recorded ones
 
 Every topic of this process is remapped under a private prefix (``/fpj_replay_<pid>``), so
 a replay never commands a machine that runs on the same ROS domain, and a live machine's
-``/clock`` or sensors never reach the replayed nodes. fpj_sim is not imported.
+``/clock`` or sensors never reach the replayed nodes. Nothing of the simulator is imported.
 """
 
 from __future__ import annotations

@@ -302,7 +302,7 @@ def run_protocol(
         from fpj_studies.errors import StudiesError
         from fpj_studies.graph import GraphOptions, InProcessGraph
     except ImportError as exc:
-        msg = f"run needs the simulator (fpj_studies, fpj_sim), not installed here: {exc}"
+        msg = f"run needs the simulator side (package fpj_studies), not installed here: {exc}"
         raise ToolsError(msg) from None
 
     chosen = [(k, ps) for k, ps in enumerate(TABLE1) if only is None or ps.name in only]
