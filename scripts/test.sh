@@ -11,7 +11,7 @@ source scripts/env.sh
 echo "test: ruff check"
 ruff check .
 ruff format --check --quiet . || { echo "test: ruff format would change files (run: ruff format .)"; exit 1; }
-echo "test: mypy (pyproject.toml [tool.mypy]: strict on fpj_control.core, fpj_thermal.core, fpj_sim.core, fpj_common.machine_profile)"
+echo "test: mypy (pyproject.toml [tool.mypy]; strict on the pure cores, fpj_common.machine_profile, fpj_recording.bag)"
 mypy
 echo "test: pytest (ROS_DOMAIN_ID=$ROS_DOMAIN_ID, discovery $ROS_AUTOMATIC_DISCOVERY_RANGE)"
 # pytest exits 5 when it collected no test: that is a failure here too

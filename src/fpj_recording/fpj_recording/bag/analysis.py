@@ -119,7 +119,7 @@ class WeldSeries:
 
 
 def _seconds(stamp: Any) -> float:
-    return stamp.sec + stamp.nanosec * 1e-9
+    return float(stamp.sec + stamp.nanosec * 1e-9)
 
 
 def _check_type(reader: WeldLog, topic: str) -> bool:

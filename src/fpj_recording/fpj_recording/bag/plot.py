@@ -56,6 +56,8 @@ def plot_weld(
         raise BagConfigError(msg)
     melt = melt or MeltWindowConfig()
     table = wide_table(series, rate_hz=50.0, window=window)
+    start: float | None
+    end: float | None
     try:
         start, end = stationary_window(series, window)
     except EmptyWindowError:

@@ -84,11 +84,11 @@ def _decompress(data: bytes, compression: str) -> bytes:
     if compression == "zstd":
         from rosbags.rosbag2.storage_mcap import zstd
 
-        return zstd.decompress(data)
+        return bytes(zstd.decompress(data))
     if compression == "lz4":
         from lz4.frame import decompress
 
-        return decompress(data)
+        return bytes(decompress(data))
     msg = f"unsupported MCAP chunk compression {compression!r}"
     raise TruncatedBagError(msg)
 

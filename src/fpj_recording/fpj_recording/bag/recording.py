@@ -111,7 +111,7 @@ def header_stamp_ns(cdr: bytes) -> int | None:
         return None
     endian = "<" if cdr[1] & 0x01 else ">"
     sec, nanosec = struct.unpack_from(f"{endian}iI", cdr, 4)
-    return sec * 1_000_000_000 + nanosec
+    return int(sec) * 1_000_000_000 + int(nanosec)
 
 
 def topic_selected(topic: str, include: Sequence[str], exclude: Sequence[str]) -> bool:

@@ -171,7 +171,7 @@ def _last_sample_ns(reader: WeldBagReader, message: BagMessage) -> int:
         if message.topic == topics.TOOL_TEMPERATURE
         else (decoded.axial_force_n)
     )
-    stamp = decoded.header.stamp.sec * 10**9 + decoded.header.stamp.nanosec
+    stamp = int(decoded.header.stamp.sec) * 10**9 + int(decoded.header.stamp.nanosec)
     return stamp + round(max(len(values) - 1, 0) * float(decoded.sample_period_s) * 1e9)
 
 

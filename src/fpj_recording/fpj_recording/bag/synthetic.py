@@ -141,7 +141,7 @@ def generate_weld(cfg: SyntheticWeldConfig | None = None) -> SyntheticWeld:
     t_done = t_end_feed + (cfg.withdraw_s if cfg.abort_at_mm is None else cfg.tick_s)
     weld.final_phase = PHASE_DONE if cfg.abort_at_mm is None else PHASE_ABORTED
     n_ticks = math.ceil((t_done - cfg.start_time_s) / cfg.tick_s) + 1
-    ticks = cfg.start_time_s + cfg.tick_s * np.arange(1, n_ticks + 1)
+    ticks = cfg.start_time_s + cfg.tick_s * np.arange(1, n_ticks + 1, dtype=np.float64)
 
     def position(t: NDArray[np.float64]) -> NDArray[np.float64]:
         return np.clip((t - cfg.feed_start_s) * cfg.feed_speed_mm_s, 0.0, x_end)

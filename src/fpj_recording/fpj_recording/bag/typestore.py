@@ -100,7 +100,7 @@ def parse_interface_dir(interface_dir: Path) -> dict[str, tuple[object, object]]
         first_line = str(exc).splitlines()[0]
         msg = f"cannot parse {PACKAGE} definitions in {interface_dir}: {first_line}"
         raise UnknownTypeError(msg) from None
-    return typs  # type: ignore[return-value]
+    return typs
 
 
 @lru_cache(maxsize=4)

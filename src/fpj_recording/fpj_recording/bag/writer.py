@@ -28,9 +28,10 @@ from datetime import UTC, datetime
 from enum import StrEnum
 from io import BytesIO, StringIO
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Self
+from typing import TYPE_CHECKING, Any, Final, Self
 
 from rosbags.interfaces import (
+    ConnectionExtRosbag2,
     Qos,
     QosDurability,
     QosHistory,
@@ -54,7 +55,7 @@ if TYPE_CHECKING:
     from rosbags.typesys.store import Typestore
 
 #: rosbag2 format version written
-BAG_VERSION = 9
+BAG_VERSION: Final = 9
 #: custom_data keys
 KEY_FORMAT = "fpj.format"
 KEY_WELD_ID = "fpj.weld_id"
@@ -160,6 +161,12 @@ class _McapStorage(McapWriter):
         )
         self.channel_stats[connection.id] = 0
         write_channel(self.chunk.bio, self.channels[-1], self.schemas)
+
+
+def _offered_qos(connection: Connection) -> list[Qos]:
+    """The offered QoS profiles of a rosbag2 connection (none for another bag format)."""
+    ext = connection.ext
+    return list(ext.offered_qos_profiles) if isinstance(ext, ConnectionExtRosbag2) else []
 
 
 def _os_error_text(exc: BaseException) -> str:
@@ -427,7 +434,7 @@ class WeldBagWriter:
         if (conn := getattr(storage, "conn", None)) is not None:
             conn.commit()
         else:
-            if storage is None or not hasattr(storage, "close_chunk"):
+            if not isinstance(storage, McapWriter) or not hasattr(storage, "close_chunk"):
                 msg = "this rosbags version offers no chunk flush; pin rosbags 0.11"
                 raise BagConfigError(msg)
             if storage.chunk.bio.tell():
@@ -462,7 +469,7 @@ class WeldBagWriter:
                         "name": c.topic,
                         "type": c.msgtype,
                         "serialization_format": "cdr",
-                        "offered_qos_profiles": dump_qos_v9(list(c.ext.offered_qos_profiles)),
+                        "offered_qos_profiles": dump_qos_v9(_offered_qos(c)),
                         "type_description_hash": c.digest,
                     },
                     "message_count": counts[c.topic],
