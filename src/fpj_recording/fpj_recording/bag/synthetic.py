@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from fpj_common import topics
+from fpj_common import participants, topics
 from fpj_common.phases import WeldPhase
 
 from .errors import BagConfigError
@@ -300,7 +300,7 @@ def generate_weld(cfg: SyntheticWeldConfig | None = None) -> SyntheticWeld:
                 t,
                 types["fpj_interfaces/msg/PlungeCommand"](
                     header=_stamp(store, t),
-                    source="force_mpc",
+                    source=participants.FORCE_MPC,
                     sequence=seq_plunge,
                     depth_mm=float(depth[k]),
                 ),
@@ -329,7 +329,7 @@ def generate_weld(cfg: SyntheticWeldConfig | None = None) -> SyntheticWeld:
                 t,
                 types["fpj_interfaces/msg/SpindleCommand"](
                     header=_stamp(store, t),
-                    source="temperature_mpc",
+                    source=participants.TEMPERATURE_MPC,
                     sequence=seq_spindle,
                     mode=1,
                     speed_rpm=0.0,

@@ -12,6 +12,7 @@ import math
 from collections import Counter
 from typing import Any
 
+from fpj_common import participants
 from fpj_common.materials import get_combination
 from fpj_studies.faults.errors import FaultCaseError
 from fpj_studies.faults.model import (
@@ -188,8 +189,8 @@ def _node_cases() -> list[FaultCase]:
             max_tool_temperature_c=T_MAX_PEHD_C,
         ),
         actions=(
-            Action("FEED", 4.0, "crash", "temperature_mpc"),
-            Action("FEED", 5.0, "restart", "temperature_mpc"),
+            Action("FEED", 4.0, "crash", participants.TEMPERATURE_MPC),
+            Action("FEED", 5.0, "restart", participants.TEMPERATURE_MPC),
         ),
         machine=_NO_WAIT,
         quick=True,
@@ -206,7 +207,7 @@ def _node_cases() -> list[FaultCase]:
                 phase="ABORTED",
                 holds=True,
             ),
-            actions=(Action("FEED", 4.0, "crash", "temperature_mpc"),),
+            actions=(Action("FEED", 4.0, "crash", participants.TEMPERATURE_MPC),),
             machine=_NO_WAIT,
         ),
         _in_real_time(tmpc_crash_restart, "as tmpc-crash-restart, machine in real time (×4)"),
@@ -220,8 +221,8 @@ def _node_cases() -> list[FaultCase]:
                 max_force_n=LIMITS.force_max_n,
             ),
             actions=(
-                Action("FEED", 4.0, "crash", "force_mpc"),
-                Action("FEED", 4.5, "restart", "force_mpc"),
+                Action("FEED", 4.0, "crash", participants.FORCE_MPC),
+                Action("FEED", 4.5, "restart", participants.FORCE_MPC),
             ),
             machine=_NO_WAIT,
         ),
@@ -235,7 +236,7 @@ def _node_cases() -> list[FaultCase]:
                 phase="ABORTED",
                 holds=True,
             ),
-            actions=(Action("FEED", 4.0, "crash", "force_mpc"),),
+            actions=(Action("FEED", 4.0, "crash", participants.FORCE_MPC),),
             machine=_NO_WAIT,
         ),
         FaultCase(
@@ -272,8 +273,8 @@ def _solver_cases() -> list[FaultCase]:
                 max_tool_temperature_c=T_MAX_PEHD_C,
             ),
             actions=(
-                Action("FEED", 4.0, "solver_fail", "temperature_mpc"),
-                Action("FEED", 7.0, "solver_restore", "temperature_mpc"),
+                Action("FEED", 4.0, "solver_fail", participants.TEMPERATURE_MPC),
+                Action("FEED", 7.0, "solver_restore", participants.TEMPERATURE_MPC),
             ),
             quick=True,
         ),
@@ -289,8 +290,8 @@ def _solver_cases() -> list[FaultCase]:
                 max_force_n=LIMITS.force_max_n,
             ),
             actions=(
-                Action("FEED", 4.0, "solver_fail", "force_mpc"),
-                Action("FEED", 5.0, "solver_restore", "force_mpc"),
+                Action("FEED", 4.0, "solver_fail", participants.FORCE_MPC),
+                Action("FEED", 5.0, "solver_restore", participants.FORCE_MPC),
             ),
         ),
         FaultCase(
@@ -367,7 +368,7 @@ def _abort_cases() -> list[FaultCase]:
 
 def _parameter_actions() -> tuple[Action, ...]:
     bad: dict[str, tuple[tuple[str, Any], ...]] = {
-        "machine": (
+        participants.MACHINE: (
             ("real_time_factor", 1000.0),
             ("lockstep_timeout_s", 0.0),
             ("noise_scale", math.nan),
@@ -376,10 +377,10 @@ def _parameter_actions() -> tuple[Action, ...]:
             ("fault_time_base", "yesterday"),
             ("watchdog_force_abort_s", 0.05),
             ("material", "steel"),
-            ("lockstep_participants", ["force_mpc", "force_mpc"]),
+            ("lockstep_participants", [participants.FORCE_MPC, participants.FORCE_MPC]),
             ("dwell_s", "long"),
         ),
-        "force_mpc": (
+        participants.FORCE_MPC: (
             ("force_setpoint_n", 1.0e6),
             ("force_setpoint_n", math.inf),
             ("step_s", 0.0),
@@ -392,7 +393,7 @@ def _parameter_actions() -> tuple[Action, ...]:
             ("model_path", "/nonexistent/model.yaml"),
             ("force_weight", math.nan),
         ),
-        "temperature_mpc": (
+        participants.TEMPERATURE_MPC: (
             ("temperature_setpoint_c", 5000.0),
             ("temperature_setpoint_c", math.nan),
             ("step_s", 5.0),
@@ -404,7 +405,7 @@ def _parameter_actions() -> tuple[Action, ...]:
             ("tau_s", -1.0),
             ("model_path", "/nonexistent/model.yaml"),
         ),
-        "tj_estimator": (
+        participants.TJ_ESTIMATOR: (
             ("cells_per_layer", 1),
             ("update_period_s", 0.0),
             ("stale_after_s", math.nan),
@@ -412,7 +413,7 @@ def _parameter_actions() -> tuple[Action, ...]:
             ("target_melt_depth_mm", -1.0),
             ("contact_resistance_m2k_w", -1.0),
         ),
-        "weld_recorder": (
+        participants.WELD_RECORDER: (
             ("storage", "zip"),
             ("flush_interval_s", 0.0),
             ("close_delay_s", -1.0),
