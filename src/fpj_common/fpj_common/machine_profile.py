@@ -1,6 +1,6 @@
 """The machine profile: one machine's limits, one YAML file per machine (docs/design.md).
 
-The simulated machine (fpj_sim) clamps every command to these limits and checks every job
+The simulated machine clamps every command to these limits and checks every job
 against them (:func:`fpj_common.jobs.validate_job`); both MPC nodes take the ranges of their
 limit parameters from them and refuse a controller that would plan beyond them. Each loads
 the profile its ``machine_profile`` parameter names (default :data:`DEFAULT_MACHINE`), so the
