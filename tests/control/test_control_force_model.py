@@ -139,6 +139,7 @@ def test_shipped_model_matches_the_plant_stiffness() -> None:
     assert params.fit["held_out_fit_percent_500rpm"] > 85.0
 
 
+@pytest.mark.slow  # whole protocol / plot runs, seconds
 def test_identified_model_predicts_a_held_out_step_test() -> None:
     sets = [run_step_test(speed_rpm=375.0, seed=11), run_step_test(speed_rpm=600.0, seed=12)]
     result = fit_force_model(sets, material="pehd_6082")

@@ -79,6 +79,7 @@ def test_euler_model_reproduces_its_own_data() -> None:
     assert kappa_fit_percent(s.temperature_c, model) == pytest.approx(100.0)
 
 
+@pytest.mark.slow  # whole protocol / plot runs, seconds
 def test_fit_recovers_table2_without_noise() -> None:
     sets = [_synthetic_set(k, row, noise_c=0.0) for k, row in enumerate(TABLE1)]
     fit = fit_temperature_model(sets)

@@ -148,6 +148,7 @@ def test_bad_melt_window_is_a_one_line_error(
     assert len(err) == 1 and err[0].startswith("fpj-bag: error: ")
 
 
+@pytest.mark.slow  # whole protocol / plot runs, seconds
 def test_plot_and_compare(
     failing_bag: Path, passing_bag: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:

@@ -14,6 +14,9 @@ from fpj_sim.core.config import MachineConfig
 from fpj_sim.core.plant_table import PLANT_TABLE
 from fpj_studies.plant_calibration import SPEED_RANGE_RPM, identify, reachability
 
+#: whole identification protocols and steady-state searches on the machine core (seconds)
+pytestmark = pytest.mark.slow
+
 
 def test_identified_eq7_is_table2_within_10_percent_with_kappa_80_to_97() -> None:
     fit = identify(MachineConfig(), seed=1)
