@@ -40,6 +40,7 @@ from fpj_studies.checks import (
 )
 from fpj_studies.engine import EngineOptions, WeldEngine
 from fpj_studies.errors import CampaignError, StudiesError
+from fpj_tools.argtypes import seed_int
 
 if TYPE_CHECKING:
     from fpj_recording.bag.analysis import WeldSeries
@@ -531,9 +532,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--seam-length", type=float, default=200.0, help="seam length, mm")
     parser.add_argument(
         "--seed",
-        type=int,
+        type=seed_int,
         default=0,
-        help="seed of every weld (--monte-carlo: of the study)",
+        help="seed of every weld (--monte-carlo: of the study), 0 .. 2^32 - 1",
     )
     parser.add_argument(
         "--output", type=Path, default=None, help="default runs/campaign-<UTC> (study-<UTC>)"

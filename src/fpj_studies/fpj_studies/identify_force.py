@@ -44,6 +44,7 @@ from fpj_sim.core.config import MachineConfig
 from fpj_sim.core.machine import MachineSim, Phase, SpindleMode, TickOutput
 from fpj_sim.core.scripted import ScriptedController, advance_until
 from fpj_studies.errors import ForceIdentificationError
+from fpj_tools.argtypes import seed_int
 
 FloatArray = NDArray[np.float64]
 
@@ -304,12 +305,14 @@ def identify(
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Command line: run the step tests, fit, write the YAML model file."""
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(
+        prog="fpj-identify-force", description=__doc__.splitlines()[0]
+    )
     parser.add_argument("--material", default="pehd_6082")
     parser.add_argument("--out", type=Path, default=None, help="YAML file (default: config/)")
     parser.add_argument("--speeds", type=float, nargs="+", default=[375.0, 600.0])
     parser.add_argument("--validation-speed", type=float, default=500.0)
-    parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument("--seed", type=seed_int, default=1, help="0 .. 2^32 - 1")
     args = parser.parse_args(argv)
     result, held = identify(
         material=args.material,

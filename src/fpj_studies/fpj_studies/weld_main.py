@@ -28,38 +28,11 @@ from fpj_sim.node_params import SPECS
 from fpj_studies.checks import kpi_checks, recording_check
 from fpj_studies.errors import GraphError, StudiesError
 from fpj_studies.graph import GraphOptions, InProcessGraph, Progress, WeldRun
+from fpj_tools.argtypes import finite_float, seed_int
 
 EXIT_OK, EXIT_ABORTED, EXIT_ERROR = 0, 1, 2
-#: the seed is a ``uint32`` of ``WeldJob.msg``
-SEED_MAX = 2**32 - 1
 #: the machine's ``real_time_factor`` range (``fpj_sim.node_params``)
 RTF_MIN, RTF_MAX = next((p.min, p.max) for p in SPECS if p.name == "real_time_factor")
-
-
-def finite_float(text: str) -> float:
-    """An argparse type: a finite number (NaN and inf are refused, never read as "default")."""
-    try:
-        value = float(text)
-    except ValueError:
-        msg = f"not a number: {text!r}"
-        raise argparse.ArgumentTypeError(msg) from None
-    if not math.isfinite(value):
-        msg = f"must be a finite number, got {text!r}"
-        raise argparse.ArgumentTypeError(msg)
-    return value
-
-
-def seed_int(text: str) -> int:
-    """An argparse type: a seed in [0, 2^32 - 1] (the machine's seed is a uint32)."""
-    try:
-        value = int(text)
-    except ValueError:
-        msg = f"not an integer: {text!r}"
-        raise argparse.ArgumentTypeError(msg) from None
-    if not 0 <= value <= SEED_MAX:
-        msg = f"must lie in [0, {SEED_MAX}], got {value}"
-        raise argparse.ArgumentTypeError(msg)
-    return value
 
 
 def real_time_factor(text: str) -> float:

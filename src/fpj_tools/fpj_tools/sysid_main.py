@@ -47,6 +47,7 @@ from fpj_recording.bag.analysis import (
 from fpj_recording.bag.errors import BagError
 from fpj_recording.bag.reader import WeldBagReader
 from fpj_recording.bag.recording import output_dir_problem
+from fpj_tools.argtypes import SEED_MAX, bounded_int
 from fpj_tools.errors import ToolsError
 
 EXIT_OK, EXIT_ERROR = 0, 2
@@ -337,7 +338,12 @@ def build_parser() -> argparse.ArgumentParser:
     run = sub.add_parser("run", help="record the PS1–PS10 identification welds (simulator)")
     run.add_argument("out", type=Path, help="folder for the bags")
     run.add_argument("--noise-scale", type=float, default=1.0, help="0 = noise-free sensors")
-    run.add_argument("--seed", type=int, default=1, help="seed of PS1 (PS k: seed + k - 1)")
+    run.add_argument(
+        "--seed",
+        type=bounded_int(0, SEED_MAX - len(TABLE1) + 1),
+        default=1,
+        help="seed of PS1 (PS k: seed + k - 1; every one a uint32)",
+    )
     run.add_argument("--domain-id", type=int, default=None, help="ROS domain of the graph")
     run.add_argument("--sets", nargs="+", default=None, help="only these sets (e.g. PS5 PS10)")
     run.add_argument("--fit", type=Path, default=None, help="also fit and write this YAML")
