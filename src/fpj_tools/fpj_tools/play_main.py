@@ -154,8 +154,9 @@ def _play(
                 msg = Clock()
                 msg.clock.sec, msg.clock.nanosec = divmod(clock_ns, 1_000_000_000)
                 pub_clock.publish(msg)
-            pubs[item.message.topic].publish(item.message.data)
-            played += 1
+            if item.message is not None:
+                pubs[item.message.topic].publish(item.message.data)
+                played += 1
         time.sleep(0.2)  # let the last reliable samples go out before the writers go
     except KeyboardInterrupt:
         print(f"fpj-bag: play interrupted at {clock_ns * 1e-9:.3f} s after {played} messages")

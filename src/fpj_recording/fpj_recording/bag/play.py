@@ -5,7 +5,9 @@ weld bag (``weld_recorder`` does not record it), so the player synthesizes it fr
 times: before the first message of a new log time ``L`` it publishes ``/clock = L``. A
 recorder logs a machine tick's messages at the clock of the tick before (they arrive before
 the tick's ``/clock``), so a node with ``use_sim_time`` gets the tick's messages and then the
-clock that fires its step -- the order the machine gives them.
+clock that fires its step -- the order the machine gives them. After the last message the
+player publishes one more ``/clock``, one tick (the bag's smallest log-time step) later, so
+the step that the last tick's messages fire happens too.
 """
 
 from __future__ import annotations
@@ -53,10 +55,13 @@ class PlayConfig:
 
 @dataclass(frozen=True)
 class PlayItem:
-    """Publish ``message``; first publish ``/clock = clock_ns`` when it is not None."""
+    """Publish ``message``; first publish ``/clock = clock_ns`` when it is not None.
+
+    The last item of a schedule has no message: only the closing ``/clock``.
+    """
 
     clock_ns: int | None
-    message: BagMessage
+    message: BagMessage | None
 
 
 def selected_topics(reader: WeldBagReader, config: PlayConfig) -> dict[str, str]:
@@ -99,6 +104,7 @@ def schedule(reader: WeldBagReader, config: PlayConfig) -> Iterator[PlayItem]:
     lo = first + round(config.start_s * 1e9)
     hi = first + round(config.end_s * 1e9) if math.isfinite(config.end_s) else None
     last_clock: int | None = None
+    tick_ns: int | None = None
     wanted: Sequence[str] = tuple(selected_topics(reader, config))
     for message in reader.messages(wanted):
         t = message.log_time_ns
@@ -106,5 +112,9 @@ def schedule(reader: WeldBagReader, config: PlayConfig) -> Iterator[PlayItem]:
             continue
         clock = None
         if last_clock is None or t > last_clock:
+            if last_clock is not None:
+                tick_ns = t - last_clock if tick_ns is None else min(tick_ns, t - last_clock)
             clock = last_clock = t
         yield PlayItem(clock, message)
+    if last_clock is not None and tick_ns is not None:
+        yield PlayItem(last_clock + tick_ns, None)
