@@ -1,24 +1,28 @@
-"""Calibrate the physical plant once and write ``fpj_sim/fpj_sim/core/plant_table.py``.
+"""Calibrate the physical plant once: its thermal network and its process disturbances.
 
 Usage (in the workspace, ``source scripts/env.sh``)::
 
-    python scripts/calibrate_plant.py            # calibrate, write the table, print targets
-    python scripts/calibrate_plant.py --check    # only print the targets of the table as is
+    python scripts/calibrate_plant.py                     # thermal network, print targets
+    python scripts/calibrate_plant.py --disturbances DIR  # friction variation per material
+    python scripts/calibrate_plant.py --check             # only print the targets as they are
 
 The thermal network of PE-HD / EN AW-6082-T6 is adjusted until the eq. (7) fit of the
 simulated Table 1 protocol returns Table 2 (``fpj_studies.plant_calibration``); the two
-other material combinations are derived from it by their layer properties. Disturbance
-amplitudes are taken from the table as they are (their calibration against Table 4's sigma
-uses ``fpj-campaign``, docs/sim.md). Deterministic: seed 1 like ``fpj-sysid run``.
+other material combinations are derived from it by their layer properties. Written to
+``fpj_sim/fpj_sim/core/plant_table.py`` (``THERMAL_ROWS``). ``--disturbances`` scales each
+combination's friction variation by the paper / simulated sigma_TF of its rows (paper
+profile, ``fpj-campaign``) and writes the material database's process disturbances,
+``src/fpj_common/fpj_common/process_disturbances.py``. Deterministic: seed 1 like
+``fpj-sysid run`` (seed 0 for the campaigns, like ``fpj-campaign``).
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
-from dataclasses import replace
 from pathlib import Path
 
+from fpj_common.materials import get_combination
 from fpj_sim.core.config import MachineConfig
 from fpj_sim.core.plant_table import PLANT_TABLE
 from fpj_studies.campaign import compare, write_tables
@@ -31,12 +35,13 @@ from fpj_studies.plant_calibration import (
     reachability_lines,
     scale_friction_variation,
     summary,
+    write_disturbances,
     write_table,
 )
 
-TABLE_PATH = (
-    Path(__file__).resolve().parent.parent / "fpj_sim" / "fpj_sim" / "core" / "plant_table.py"
-)
+ROOT = Path(__file__).resolve().parent.parent
+TABLE_PATH = ROOT / "fpj_sim" / "fpj_sim" / "core" / "plant_table.py"
+DISTURBANCE_PATH = ROOT / "src" / "fpj_common" / "fpj_common" / "process_disturbances.py"
 REFERENCE = "pehd_6082"
 
 
@@ -59,9 +64,11 @@ def main(argv: list[str] | None = None) -> int:
     if args.disturbances is not None:
         factors, _ = campaign_sigma_ratios(args.disturbances / "before")
         print("paper / simulated sigma_TF (geometric mean per material):", factors)
-        rows = scale_friction_variation(rows, factors)
-        write_table(TABLE_PATH, rows, "")
-        print(f"wrote {TABLE_PATH}")
+        current = {m: get_combination(m).process_disturbances for m in rows}
+        scaled = scale_friction_variation(current, factors)
+        write_disturbances(DISTURBANCE_PATH, scaled)
+        print(f"wrote {DISTURBANCE_PATH}")
+        rows = {m: p.with_disturbances(scaled[m]) for m, p in rows.items()}
         after, results = campaign_sigma_ratios(args.disturbances / "after")
         print("after: paper / simulated sigma_TF:", after)
         print(compare(results))
@@ -73,18 +80,10 @@ def main(argv: list[str] | None = None) -> int:
             rows[REFERENCE], max_evaluations=args.max_evaluations, rounds=args.rounds
         )
         rows[REFERENCE] = best
-        for name, old in PLANT_TABLE.items():
+        for name in PLANT_TABLE:
             if name != REFERENCE:
                 derived = derive_row(best, REFERENCE, name)
-                rows[name] = replace(
-                    derived,
-                    friction_variation=old.friction_variation,
-                    friction_correlation_mm=old.friction_correlation_mm,
-                    contact_variation=old.contact_variation,
-                    contact_correlation_mm=old.contact_correlation_mm,
-                    thickness_variation_mm=old.thickness_variation_mm,
-                    thickness_correlation_mm=old.thickness_correlation_mm,
-                )
+                rows[name] = derived.with_disturbances(get_combination(name).process_disturbances)
         write_table(TABLE_PATH, rows, "")
         print(f"wrote {TABLE_PATH}")
     fit = identify(MachineConfig(plant_params=rows[REFERENCE]))

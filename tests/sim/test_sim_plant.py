@@ -8,11 +8,13 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from fpj_common import materials as db
 from fpj_common.jobs import WeldJobSpec
 from fpj_sim.core.config import MachineConfig
 from fpj_sim.core.machine import MachineSim, Phase, TickOutput
 from fpj_sim.core.materials import TABLE2, get_preset
 from fpj_sim.core.plant import (
+    DISTURBANCE_FIELDS,
     SeamDisturbance,
     SeamProfile,
     ThermalNetwork,
@@ -133,6 +135,42 @@ def test_disturbance_scale_zero_removes_the_variation() -> None:
         o.tool_temperature_c for o in _weld(MachineConfig(plant_params=params), speed_rpm=400.0)
     ]
     assert loud != a
+
+
+def test_plant_disturbances_are_the_material_database_values() -> None:
+    for name, params in PLANT_TABLE.items():
+        database = db.get_combination(name).process_disturbances
+        assert {k: getattr(params, k) for k in DISTURBANCE_FIELDS} == database.amplitudes()
+    assert PEHD.friction_variation > 0.0  # the calibrated friction variation is on
+
+
+def test_the_machine_reads_its_disturbances_from_the_material_database(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """Switch PE-HD's friction variation off in the database: the weld has none."""
+    default = [o.tool_temperature_c for o in _weld(MachineConfig(), speed_rpm=400.0)]
+    quiet = [
+        o.tool_temperature_c for o in _weld(MachineConfig(disturbance_scale=0.0), speed_rpm=400.0)
+    ]
+    assert default != quiet
+    combination = db.get_combination("pehd_6082")
+    off = replace(combination.process_disturbances, friction_variation=0.0)
+    monkeypatch.setitem(
+        db.COMBINATIONS, "pehd_6082", replace(combination, process_disturbances=off)
+    )
+    assert plant_params("pehd_6082").friction_variation == 0.0
+    patched = [o.tool_temperature_c for o in _weld(MachineConfig(), speed_rpm=400.0)]
+    assert patched == quiet
+
+
+def test_invalid_process_disturbances_are_rejected() -> None:
+    good = db.get_combination("pehd_6082").process_disturbances
+    with pytest.raises(db.MaterialError):
+        replace(good, friction_variation=-0.1)
+    with pytest.raises(db.MaterialError):
+        replace(good, friction_correlation_mm=0.0)
+    with pytest.raises(db.MaterialError):
+        db.ProcessDisturbances.calibrated("steel_on_wood")
 
 
 def test_ideal_option_is_eq7_exactly() -> None:

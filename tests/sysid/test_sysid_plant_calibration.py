@@ -8,11 +8,25 @@ reachable within the temperature MPC's 150–1200 1/min. The ROS-graph version o
 
 from __future__ import annotations
 
+import runpy
+from dataclasses import replace
+from pathlib import Path
+
 import pytest
 
+from fpj_common import process_disturbances
+from fpj_common.materials import get_combination
+from fpj_sim.core import plant_table
 from fpj_sim.core.config import MachineConfig
-from fpj_sim.core.plant_table import PLANT_TABLE
-from fpj_studies.plant_calibration import SPEED_RANGE_RPM, identify, reachability
+from fpj_sim.core.plant_table import PLANT_TABLE, THERMAL_ROWS
+from fpj_studies.plant_calibration import (
+    SPEED_RANGE_RPM,
+    identify,
+    reachability,
+    scale_friction_variation,
+    write_disturbances,
+    write_table,
+)
 
 #: whole identification protocols and steady-state searches on the machine core (seconds)
 pytestmark = pytest.mark.slow
@@ -39,3 +53,33 @@ def test_every_operating_point_of_tables_4_to_6_is_reachable(material: str) -> N
     assert rows
     for table, _, v, setpoint, speed in rows:
         assert low <= speed <= high, (table, v, setpoint, speed)
+
+
+def test_disturbance_calibration_rewrites_the_material_database_module(tmp_path: Path) -> None:
+    """The script's writer: the generated module holds the scaled sets, nothing else moves."""
+    target = tmp_path / "process_disturbances.py"
+    target.write_text(Path(process_disturbances.__file__).read_text(encoding="utf-8"))
+    current = {m: get_combination(m).process_disturbances for m in PLANT_TABLE}
+    scaled = scale_friction_variation(current, {"pehd_6082": 1.5, "ppscf_2024": 2.0})
+    assert scaled["pehd_6082"].friction_variation == pytest.approx(
+        1.5 * current["pehd_6082"].friction_variation
+    )
+    assert scaled["ppscf_2024"].friction_variation == 0.25  # the cap
+    assert scaled["pa6gf30_6082"] == current["pa6gf30_6082"]
+    write_disturbances(target, scaled)
+    written = runpy.run_path(str(target))["PROCESS_DISTURBANCES"]
+    assert written == {m: d.amplitudes() for m, d in scaled.items()}
+
+
+def test_thermal_calibration_rewrites_only_the_thermal_rows(tmp_path: Path) -> None:
+    target = tmp_path / "plant_table.py"
+    target.write_text(Path(plant_table.__file__).read_text(encoding="utf-8"))
+    rows = {
+        m: replace(p, zone_capacity_j_k=p.zone_capacity_j_k * 2) for m, p in PLANT_TABLE.items()
+    }
+    write_table(target, rows, "")
+    text = target.read_text(encoding="utf-8")
+    assert "friction_variation" not in text.split("THERMAL_ROWS")[1].split("\n}\n")[0]
+    written = runpy.run_path(str(target))["THERMAL_ROWS"]
+    for m, p in written.items():
+        assert p.zone_capacity_j_k == 2 * THERMAL_ROWS[m].zone_capacity_j_k

@@ -18,9 +18,10 @@ plastic ahead of and beside the tool, T_tip the tool at the thermocouple (6.25 m
 section 3.2); the sensor's junction lag and noise follow in ``core/sensors.py``.
 
 Every physical and disturbance parameter of one material combination is one frozen
-:class:`PlantParams`; :data:`PLANT_PARAMS` is the per-combination table (calibrated once by
-``scripts/calibrate_plant.py``), which an uncertainty model can perturb with
-``dataclasses.replace``.
+:class:`PlantParams` (``core/plant_table.py``: the thermal network calibrated once by
+``scripts/calibrate_plant.py``, the process disturbances from the material database,
+``fpj_common.materials.MaterialCombination.process_disturbances``), which an uncertainty
+model can perturb with ``dataclasses.replace``.
 """
 
 from __future__ import annotations
@@ -30,10 +31,21 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
+from fpj_common.materials import ProcessDisturbances
 from fpj_sim.core.signals import FloatArray, first_order_response
 from fpj_sim.errors import ConfigError
 
 RPM_TO_RAD_S = 2.0 * math.pi / 60.0
+#: the fields of :class:`PlantParams` that come from the material database's
+#: :class:`~fpj_common.materials.ProcessDisturbances` (same names)
+DISTURBANCE_FIELDS = (
+    "friction_variation",
+    "friction_correlation_mm",
+    "contact_variation",
+    "contact_correlation_mm",
+    "thickness_variation_mm",
+    "thickness_correlation_mm",
+)
 
 
 @dataclass(frozen=True)
@@ -68,7 +80,8 @@ class PlantParams:
         friction_reference_speed_rpm: n_ref at which the velocity factor is 1, 1/min.
 
     Process disturbances along the seam (seeded by the job's seed, functions of the seam
-    position x only, so every controller sees the same realisation):
+    position x only, so every controller sees the same realisation); their values come from
+    the material database (:meth:`with_disturbances`):
 
     Attributes:
         friction_variation: relative 1-sigma variation of the friction coefficient (surface
@@ -124,6 +137,12 @@ class PlantParams:
         if self.zone_loss_w_k + self.surround_loss_w_k <= 0:
             msg = "the plant needs a loss to ambient (G_b or G_in > 0)"
             raise ConfigError(msg)
+
+    def with_disturbances(self, disturbances: ProcessDisturbances) -> PlantParams:
+        """A copy with the disturbance fields of a material combination's database entry."""
+        from dataclasses import replace
+
+        return replace(self, **{k: float(getattr(disturbances, k)) for k in DISTURBANCE_FIELDS})
 
     def scaled_disturbances(self, scale: float) -> PlantParams:
         """A copy with every disturbance amplitude times ``scale`` (0 = none)."""

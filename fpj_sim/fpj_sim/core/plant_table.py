@@ -1,19 +1,22 @@
-"""Physical plant parameters per material combination (docs/sim.md, "Physical plant").
+"""Physical plant parameters per material combination (docs/sim.md, "The physical plant").
 
-Written by ``scripts/calibrate_plant.py`` (do not edit by hand: rerun the script). The
-PE-HD / EN AW-6082-T6 row is calibrated against the paper's Table 2 (via ``fpj-sysid``'s fit
-on the simulated Table 1 protocol), the reachable operating points of Tables 4–6 and the
-σ of Table 4; the two other rows are derived from it by the layer properties
-(``scripts/calibrate_plant.py``, ``derive_row``), their disturbances calibrated on their
-tables.
+``THERMAL_ROWS`` is written by ``scripts/calibrate_plant.py`` (do not edit by hand: rerun the
+script): the PE-HD / EN AW-6082-T6 thermal network is calibrated against the paper's Table 2
+(via ``fpj-sysid``'s fit on the simulated Table 1 protocol) and the reachable operating
+points of Tables 4–6; the two other rows are derived from it by the layer properties
+(``derive_row``). The process disturbances of a combination are not here: they are the
+material database's (``fpj_common.materials.MaterialCombination.process_disturbances``),
+joined to the thermal row by :func:`plant_params`.
 """
 
 from __future__ import annotations
 
+from fpj_common.errors import MaterialError
+from fpj_common.materials import get_combination
 from fpj_sim.core.plant import PlantParams
 from fpj_sim.errors import UnknownMaterialError
 
-PLANT_TABLE: dict[str, PlantParams] = {
+THERMAL_ROWS: dict[str, PlantParams] = {
     "pehd_6082": PlantParams(
         zone_capacity_j_k=6.731333209241137,
         zone_loss_w_k=1.3899904974471935,
@@ -28,12 +31,6 @@ PLANT_TABLE: dict[str, PlantParams] = {
         tip_lag_s=0.3,
         friction_velocity_coeff_s_m=0.3,
         friction_reference_speed_rpm=300.0,
-        friction_variation=0.15198690820168873,
-        friction_correlation_mm=20.0,
-        contact_variation=0.0,
-        contact_correlation_mm=20.0,
-        thickness_variation_mm=0.0,
-        thickness_correlation_mm=20.0,
     ),
     "pa6gf30_6082": PlantParams(
         zone_capacity_j_k=6.908459595546453,
@@ -49,12 +46,6 @@ PLANT_TABLE: dict[str, PlantParams] = {
         tip_lag_s=0.3,
         friction_velocity_coeff_s_m=0.3,
         friction_reference_speed_rpm=300.0,
-        friction_variation=0.20868089077612395,
-        friction_correlation_mm=20.0,
-        contact_variation=0.0,
-        contact_correlation_mm=20.0,
-        thickness_variation_mm=0.0,
-        thickness_correlation_mm=20.0,
     ),
     "ppscf_2024": PlantParams(
         zone_capacity_j_k=4.70508273623465,
@@ -70,24 +61,26 @@ PLANT_TABLE: dict[str, PlantParams] = {
         tip_lag_s=0.3,
         friction_velocity_coeff_s_m=0.3,
         friction_reference_speed_rpm=300.0,
-        friction_variation=0.25,
-        friction_correlation_mm=20.0,
-        contact_variation=0.0,
-        contact_correlation_mm=20.0,
-        thickness_variation_mm=0.0,
-        thickness_correlation_mm=20.0,
     ),
 }
 
 
 def plant_params(material: str) -> PlantParams:
-    """The physical plant of a material combination.
+    """The physical plant of a material combination: its thermal row and its disturbances.
+
+    The disturbances are read from the material database at every call.
 
     Raises:
         UnknownMaterialError: no row for ``material``.
     """
     try:
-        return PLANT_TABLE[material]
-    except KeyError:
-        msg = f"no physical plant for material {material!r} (known: {', '.join(PLANT_TABLE)})"
+        row = THERMAL_ROWS[material]
+        combination = get_combination(material)
+    except (KeyError, MaterialError):
+        msg = f"no physical plant for material {material!r} (known: {', '.join(THERMAL_ROWS)})"
         raise UnknownMaterialError(msg) from None
+    return row.with_disturbances(combination.process_disturbances)
+
+
+#: every combination's full plant (thermal row + database disturbances) at import time
+PLANT_TABLE: dict[str, PlantParams] = {name: plant_params(name) for name in THERMAL_ROWS}

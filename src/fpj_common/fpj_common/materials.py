@@ -12,7 +12,10 @@ What is here, per material:
 * the melting of a plastic (peak, range, enthalpy) and the melting range of an aluminium;
 * the decomposition temperature of a plastic.
 
-Per combination: the sheet thicknesses, the default set-points and the T_F limits:
+Per combination: the sheet thicknesses, the default set-points, the T_F limits and the
+process disturbances along the seam that the simulator's physical plant draws
+(:class:`ProcessDisturbances`; the calibrated numbers in :mod:`fpj_common.process_disturbances`,
+written by ``scripts/calibrate_plant.py``):
 
 * **T_F limit** ``tool_temperature_limit_c`` = decomposition − :data:`DECOMPOSITION_MARGIN_K`:
   the highest T_F any sample of a weld may show, whatever path a set-point came by;
@@ -32,6 +35,7 @@ import math
 from dataclasses import dataclass
 
 from fpj_common.errors import MaterialError
+from fpj_common.process_disturbances import PROCESS_DISTURBANCES
 
 #: ambient (room) temperature T_inf of the paper, degC (sections 4.2 and 7.1)
 AMBIENT_C = 22.0
@@ -227,6 +231,80 @@ class Plastic:
         return self.tool_temperature_limit_c - SETPOINT_MARGIN_K
 
 
+#: how the process-disturbance numbers were obtained (docs/sim.md, "Calibration", step 3)
+DISTURBANCE_SOURCE = (
+    "friction_variation: calibrated once per combination against the sigma_TF of the paper's "
+    "Tables 4-6 with the paper controller profile (scripts/calibrate_plant.py --disturbances, "
+    "seed 0, 200 mm seams; geometric mean of paper / simulated sigma_TF, capped at 25 %); "
+    "correlation lengths 20 mm: a little less than the tool diameter (25 mm, section 3.2), a "
+    "choice, not calibrated; contact and thickness variation: off (0), the tool's run-out "
+    "alone gives sigma_Fa of the paper's size (docs/campaign.md)"
+)
+
+
+@dataclass(frozen=True)
+class ProcessDisturbances:
+    """Seeded variations along the seam of one material combination (docs/sim.md).
+
+    The paper names them (section 1, ref. [5]): tolerances of tool and workpiece make
+    temperature and force vary along the seam. Each is a stationary Gaussian function of the
+    seam position with an exponential correlation; an amplitude of 0 switches it off. They are
+    properties of the sheets and their surfaces, so they belong to the combination, never to a
+    set-point or a table row.
+
+    Attributes:
+        friction_variation: relative 1-sigma variation of the friction coefficient (surface
+            state, oxide, contamination of the sheet).
+        friction_correlation_mm: its correlation length, mm.
+        contact_variation: relative 1-sigma variation of the contact to the backing plate
+            (sheet-thickness and clamping tolerance), seen by the zone's loss.
+        contact_correlation_mm: its correlation length, mm.
+        thickness_variation_mm: 1-sigma variation of the sheet surface height (thickness
+            tolerance, flatness), seen by the plunge depth, mm.
+        thickness_correlation_mm: its correlation length, mm.
+        source: how the numbers were obtained.
+    """
+
+    friction_variation: float
+    friction_correlation_mm: float
+    contact_variation: float
+    contact_correlation_mm: float
+    thickness_variation_mm: float
+    thickness_correlation_mm: float
+    source: str = DISTURBANCE_SOURCE
+
+    def __post_init__(self) -> None:
+        """Validate: amplitudes finite and >= 0, correlation lengths finite and > 0."""
+        for name in ("friction_variation", "contact_variation", "thickness_variation_mm"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0.0):
+                msg = f"process disturbance {name} must be finite and >= 0, got {value!r}"
+                raise MaterialError(msg)
+        for name in (
+            "friction_correlation_mm",
+            "contact_correlation_mm",
+            "thickness_correlation_mm",
+        ):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0.0):
+                msg = f"process disturbance {name} must be finite and > 0 mm, got {value!r}"
+                raise MaterialError(msg)
+
+    @classmethod
+    def calibrated(cls, combination: str) -> ProcessDisturbances:
+        """The calibrated set of ``combination`` (:mod:`fpj_common.process_disturbances`)."""
+        try:
+            values = PROCESS_DISTURBANCES[combination]
+        except KeyError:
+            msg = f"no process disturbances calibrated for {combination!r}"
+            raise MaterialError(msg) from None
+        return cls(**values)
+
+    def amplitudes(self) -> dict[str, float]:
+        """The numeric fields (without ``source``), as the generated data module holds them."""
+        return {k: float(v) for k, v in vars(self).items() if k != "source"}
+
+
 @dataclass(frozen=True)
 class MaterialCombination:
     """A material combination the machine joins: the sheets, the defaults, the T_F limits.
@@ -238,6 +316,7 @@ class MaterialCombination:
         default_temperature_setpoint_c: T_F,set of a job that leaves it NaN, degC.
         default_force_setpoint_n: F_set of a job that leaves it NaN, N.
         source: where the thicknesses and the defaults come from.
+        process_disturbances: the variations along the seam (the simulator's plant).
     """
 
     name: str
@@ -248,6 +327,7 @@ class MaterialCombination:
     default_temperature_setpoint_c: float
     default_force_setpoint_n: float
     source: str
+    process_disturbances: ProcessDisturbances
 
     def __post_init__(self) -> None:
         """Validate thicknesses and that the default T_set lies in the set-point range."""
@@ -536,6 +616,7 @@ COMBINATIONS: dict[str, MaterialCombination] = {
             default_temperature_setpoint_c=240.0,  # Fig. 7
             default_force_setpoint_n=2000.0,
             source=_PAPER,
+            process_disturbances=ProcessDisturbances.calibrated("pehd_6082"),
         ),
         MaterialCombination(
             name="pa6gf30_6082",
@@ -546,6 +627,7 @@ COMBINATIONS: dict[str, MaterialCombination] = {
             default_temperature_setpoint_c=260.0,  # Table 5
             default_force_setpoint_n=2000.0,
             source=_PAPER,
+            process_disturbances=ProcessDisturbances.calibrated("pa6gf30_6082"),
         ),
         MaterialCombination(
             name="ppscf_2024",
@@ -556,6 +638,7 @@ COMBINATIONS: dict[str, MaterialCombination] = {
             default_temperature_setpoint_c=300.0,  # Table 6
             default_force_setpoint_n=2500.0,
             source=_PAPER,
+            process_disturbances=ProcessDisturbances.calibrated("ppscf_2024"),
         ),
     )
 }

@@ -26,6 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
+from fpj_common.materials import ProcessDisturbances
 from fpj_control.core.sysid import FitResult, IdentificationSet, fit_temperature_model
 from fpj_sim.core.config import MachineConfig
 from fpj_sim.core.machine import MachineSim, Phase, TickOutput
@@ -39,7 +40,12 @@ from fpj_sim.core.materials import (
     heat_capacity_per_area,
 )
 from fpj_sim.core.mechanics import softening_factor
-from fpj_sim.core.plant import PlantParams, friction_velocity_factor, steady_state_c
+from fpj_sim.core.plant import (
+    DISTURBANCE_FIELDS,
+    PlantParams,
+    friction_velocity_factor,
+    steady_state_c,
+)
 from fpj_sim.core.scripted import ScriptedController, run_until_end
 
 #: Table 2 as (c1, c2, c3, c4, tau)
@@ -232,7 +238,8 @@ def derive_row(reference: PlantParams, reference_material: str, material: str) -
     Heat capacities with the stack's heated mass per area (``heat_capacity_per_area``);
     the losses through the plastic (G_b, G_in) with ``lambda_p / t_p``; the conduction in
     the sheet (H) with ``lambda_Al t_Al``; the advection (k_z, k_in) with the sheet's
-    ``rho c t``. Disturbances and the friction law are kept (calibrated per material after).
+    ``rho c t``. The friction law and the reference's disturbance fields are kept (a
+    combination's own disturbances come from the material database, ``with_disturbances``).
     """
     (al0, pl0), (al, pl) = _stack(reference_material), _stack(material)
     capacity = heat_capacity_per_area(al, pl) / heat_capacity_per_area(al0, pl0)
@@ -418,23 +425,37 @@ def calibrate_thermal(
 
 
 def format_row(name: str, params: PlantParams) -> str:
-    """The ``PLANT_TABLE`` entry of one material as Python source."""
+    """The ``THERMAL_ROWS`` entry of one material as Python source (no disturbance fields)."""
     lines = [f'    "{name}": PlantParams(']
     for field in params.__dataclass_fields__:
-        value = getattr(params, field)
-        lines.append(f"        {field}={float(value)!r},")
+        if field not in DISTURBANCE_FIELDS:
+            lines.append(f"        {field}={float(getattr(params, field))!r},")
     lines.append("    ),")
     return "\n".join(lines)
 
 
 def write_table(path: Path, rows: dict[str, PlantParams], header: str) -> None:
-    """Rewrite the ``PLANT_TABLE`` block of ``core/plant_table.py`` with ``rows``."""
+    """Rewrite the ``THERMAL_ROWS`` block of ``core/plant_table.py`` with ``rows``."""
     text = path.read_text(encoding="utf-8")
-    start = text.index("PLANT_TABLE: dict[str, PlantParams] = {")
+    start = text.index("THERMAL_ROWS: dict[str, PlantParams] = {")
     end = text.index("\n}\n", start) + 3
     body = "\n".join(format_row(name, p) for name, p in rows.items())
-    block = f"PLANT_TABLE: dict[str, PlantParams] = {{\n{header}{body}\n}}\n"
+    block = f"THERMAL_ROWS: dict[str, PlantParams] = {{\n{header}{body}\n}}\n"
     path.write_text(text[:start] + block + text[end:], encoding="utf-8")
+
+
+def write_disturbances(path: Path, table: dict[str, ProcessDisturbances]) -> None:
+    """Rewrite the ``PROCESS_DISTURBANCES`` block of ``fpj_common/process_disturbances.py``."""
+    text = path.read_text(encoding="utf-8")
+    head = "PROCESS_DISTURBANCES: dict[str, dict[str, float]] = {"
+    start = text.index(head)
+    end = text.index("\n}\n", start) + 3
+    lines = [head]
+    for name, disturbances in table.items():
+        lines.append(f'    "{name}": {{')
+        lines += [f'        "{k}": {v!r},' for k, v in disturbances.amplitudes().items()]
+        lines.append("    },")
+    path.write_text(text[:start] + "\n".join(lines) + "\n}\n" + text[end:], encoding="utf-8")
 
 
 def summary(fit: ProtocolFit) -> list[str]:
@@ -488,19 +509,19 @@ def campaign_sigma_ratios(
 
 
 def scale_friction_variation(
-    table: dict[str, PlantParams], factors: dict[str, float]
-) -> dict[str, PlantParams]:
-    """The table with each material's friction variation times its factor (at most 25 %).
+    table: dict[str, ProcessDisturbances], factors: dict[str, float]
+) -> dict[str, ProcessDisturbances]:
+    """The database sets with each friction variation times its material's factor (<= 25 %).
 
     A 1-sigma variation of the friction coefficient beyond 25 % along one seam would be a
     different surface, not a tolerance of one material combination: the factor is capped.
     """
     return {
         m: replace(
-            p,
+            d,
             friction_variation=min(
-                p.friction_variation * factors.get(m, 1.0), MAX_FRICTION_VARIATION
+                d.friction_variation * factors.get(m, 1.0), MAX_FRICTION_VARIATION
             ),
         )
-        for m, p in table.items()
+        for m, d in table.items()
     }
