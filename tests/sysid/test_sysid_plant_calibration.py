@@ -12,6 +12,7 @@ import runpy
 from dataclasses import replace
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from fpj_common import process_disturbances
@@ -21,9 +22,11 @@ from fpj_sim.core.config import MachineConfig
 from fpj_sim.core.plant_table import PLANT_TABLE, THERMAL_ROWS
 from fpj_studies.plant_calibration import (
     SPEED_RANGE_RPM,
+    RecordedSet,
     identify,
     reachability,
     scale_friction_variation,
+    surrogate_tip_c,
     write_disturbances,
     write_table,
 )
@@ -83,3 +86,16 @@ def test_thermal_calibration_rewrites_only_the_thermal_rows(tmp_path: Path) -> N
     written = runpy.run_path(str(target))["THERMAL_ROWS"]
     for m, p in written.items():
         assert p.zone_capacity_j_k == 2 * THERMAL_ROWS[m].zone_capacity_j_k
+
+
+def test_surrogate_is_stable_or_rejects_a_trial_outside_the_physical_range() -> None:
+    """The optimiser's trials: a fast zone gets more substeps, an absurd one NaN (no overflow)."""
+    t = np.arange(0.0, 20.0, 0.05)
+    ones = np.ones_like(t)
+    data = RecordedSet("step", 450.0, t, 1000.0 * ones, 450.0 * ones, 0.1 * t, ones > 0, ones > 0)
+    pehd = PLANT_TABLE["pehd_6082"]
+    for capacity in (pehd.zone_capacity_j_k, 0.4):  # 0.4 J/K: zone 15 ms, 7 substeps
+        temps = surrogate_tip_c(replace(pehd, zone_capacity_j_k=capacity), data)
+        assert np.all(np.isfinite(temps)) and 22.0 < temps[-1] < 600.0
+    absurd = surrogate_tip_c(replace(pehd, zone_capacity_j_k=0.05), data)
+    assert np.all(np.isnan(absurd))

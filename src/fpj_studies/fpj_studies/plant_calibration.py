@@ -27,7 +27,12 @@ from pathlib import Path
 import numpy as np
 
 from fpj_common.materials import ProcessDisturbances
-from fpj_control.core.sysid import FitResult, IdentificationSet, fit_temperature_model
+from fpj_control.core.sysid import (
+    FitResult,
+    IdentificationError,
+    IdentificationSet,
+    fit_temperature_model,
+)
 from fpj_sim.core.config import MachineConfig
 from fpj_sim.core.machine import MachineSim, Phase, TickOutput
 from fpj_sim.core.materials import (
@@ -73,6 +78,8 @@ SPEED_RANGE_RPM = (150.0, 1200.0)
 MAX_FRICTION_VARIATION = 0.25
 #: steady speed the calibration asks for at 150 mm/min and 220 degC (headroom above 150), 1/min
 REACH_MARGIN_RPM = 165.0
+#: most explicit-Euler substeps per 0.05 s tick the surrogate takes (time constants >= 12 ms)
+MAX_SURROGATE_SUBSTEPS = 8
 
 
 @dataclass(frozen=True)
@@ -321,12 +328,37 @@ def record_protocol(config: MachineConfig, *, seed: int = 1) -> list[RecordedSet
 
 
 def surrogate_tip_c(params: PlantParams, data: RecordedSet, *, substeps: int = 2) -> np.ndarray:
-    """T_F of the network driven by a recorded power (explicit Euler, ``substeps`` per tick)."""
+    """T_F of the network driven by a recorded power (explicit Euler, ``substeps`` per tick).
+
+    More substeps when a trial's fastest time constant needs them (the step stays at or below
+    half of it, so the surrogate never diverges where the optimiser explores); a trial that
+    would need more than :data:`MAX_SURROGATE_SUBSTEPS` gives NaN (rejected by the residuals).
+    """
     amb = AMBIENT_C
     p = params
     tz = tin = tip = amb
     out = np.empty(len(data.time_s))
-    h = float(np.median(np.diff(data.time_s))) / substeps
+    tick = float(np.median(np.diff(data.time_s)))
+    hottest_k, fastest_feed = 600.0, float(np.max(data.feed_mm_min, initial=0.0))
+    zone_g = (
+        p.zone_loss_w_k
+        + p.zone_loss_quadratic_w_k2 * hottest_k
+        + p.zone_surround_w_k
+        + p.zone_advection_w_k_per_mm_min * fastest_feed
+    )
+    surround_g = (
+        p.zone_surround_w_k
+        + p.surround_loss_w_k
+        + p.surround_loss_quadratic_w_k2 * hottest_k
+        + p.surround_advection_w_k_per_mm_min * fastest_feed
+    )
+    zone_s, surround_s = p.zone_capacity_j_k / zone_g, p.surround_capacity_j_k / surround_g
+    fastest_s = min(zone_s, surround_s, p.tip_lag_s)
+    needed = math.ceil(tick / (0.5 * fastest_s))
+    if needed > MAX_SURROGATE_SUBSTEPS:
+        return np.full(len(data.time_s), np.nan)  # far outside the physical range: rejected
+    substeps = max(substeps, needed)
+    h = tick / substeps
     for i in range(len(data.time_s)):
         power, v, contact = data.power_w[i], data.feed_mm_min[i], data.contact[i]
         for _ in range(substeps):
@@ -408,7 +440,10 @@ def calibrate_thermal(
             x: np.ndarray, target: np.ndarray = target, recorded: list = recorded
         ) -> np.ndarray:
             trial = params_of(x)
-            errors = (_values(surrogate_fit(trial, recorded)) - target) / np.abs(table2)
+            try:
+                errors = (_values(surrogate_fit(trial, recorded)) - target) / np.abs(table2)
+            except IdentificationError:  # a trial the surrogate rejects (see surrogate_tip_c)
+                errors = np.full(len(table2), 10.0)
             n_low = required_speed_rpm(preset, trial, 2000.0, 150.0, 220.0)
             reach = max(0.0, (REACH_MARGIN_RPM - n_low) / REACH_MARGIN_RPM)
             return np.asarray([*(3.0 * errors), 10.0 * reach])
