@@ -1,9 +1,10 @@
 """The material database: every material number of fpj, with its source (docs/design.md).
 
 One table per material and one row per material combination (``pehd_6082``,
-``pa6gf30_6082``, ``ppscf_2024``). The simulator (fpj_sim, its plant), the T_J model
-(fpj_thermal, its FDM and feed-forward), the controllers (fpj_control, the T_F limit) and the
-job validation (:mod:`fpj_common.jobs`) all read it; nothing else holds a material number.
+``pa6gf30_6082``, ``ppscf_2024``). The simulated machine (its plant and process
+disturbances), the T_J model (fpj_thermal, its FDM and feed-forward), the controllers
+(fpj_control, the T_F limit) and the job validation (:mod:`fpj_common.jobs`) all read it;
+nothing else holds a material number.
 
 What is here, per material:
 
