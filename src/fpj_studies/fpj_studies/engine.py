@@ -180,6 +180,9 @@ class WeldEngine:
                 {
                     "distributed.scheduler.allowed-failures": ALLOWED_FAILURES,
                     "distributed.worker.daemon": False,
+                    # the statistical profiler samples the weld's thread every 10 ms under
+                    # the GIL: without it a weld on a worker runs as fast as in-process
+                    "distributed.worker.profile.enabled": False,
                 }
             ),
             warnings.catch_warnings(),
