@@ -44,4 +44,6 @@ def test_a_weld_without_a_bag_gives_the_numbers_of_its_bag(tmp_path: Path) -> No
             assert math.isnan(other), name
         else:
             assert other == value, (name, value, other)
-    assert not math.isnan(without["t_std_k"]) and without["goals_met"] is not None
+    # the comparison ran on real numbers, not on two empty rows
+    assert without["phase"] == "DONE" and math.isfinite(without["t_std_k"])
+    assert math.isfinite(without["f_std_n"]) and without["max_tf_c"] > 200.0

@@ -313,8 +313,9 @@ class InProcessGraph:
         bags_before = len(closed)
         self.bag_states.pop(job.weld_id, None)  # of an earlier weld of the same id
         log = None if self.recorder is not None else MemoryWeldLog(job.weld_id)
-        if log is not None:
-            self.machine.message_listeners.append(self._log_listener(log))
+        listener = None if log is None else self._log_listener(log)
+        if listener is not None:
+            self.machine.message_listeners.append(listener)
         try:
             request = StartWeld.Request(job=conversions.job_to_msg(job))
             future = self._start.call_async(request)
@@ -327,7 +328,8 @@ class InProcessGraph:
                 raise GraphError(msg)
             return self._spin_weld(response.weld_id, closed, bags_before, log, progress)
         finally:
-            self.machine.message_listeners.clear()
+            if listener is not None:
+                self.machine.message_listeners.remove(listener)
 
     def _log_listener(self, log: MemoryWeldLog) -> Callable[[str, Any], None]:
         clock = self.machine.get_clock()
