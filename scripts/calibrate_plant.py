@@ -3,7 +3,8 @@
 Usage (in the workspace, ``source scripts/env.sh``)::
 
     python scripts/calibrate_plant.py                     # thermal network, print targets
-    python scripts/calibrate_plant.py --disturbances DIR  # friction variation per material
+    python scripts/calibrate_plant.py --tip-lag-s 1.0     # the same with another sensor lag
+    python scripts/calibrate_plant.py --disturbances DIR  # friction variation, tool run-out
     python scripts/calibrate_plant.py --check             # only print the targets as they are
 
 The thermal network of PE-HD / EN AW-6082-T6 is adjusted until the eq. (7) fit of the
@@ -12,19 +13,22 @@ other material combinations are derived from it by their layer properties. Writt
 ``fpj_sim/fpj_sim/core/plant_table.py`` (``THERMAL_ROWS``). ``--disturbances`` scales each
 combination's friction variation by the paper / simulated sigma_TF of its rows (paper
 profile, ``fpj-campaign``) and writes the material database's process disturbances,
-``src/fpj_common/fpj_common/process_disturbances.py``. Deterministic: seed 1 like
-``fpj-sysid run`` (seed 0 for the campaigns, like ``fpj-campaign``).
+``src/fpj_common/fpj_common/process_disturbances.py``; it scales the tool's run-out by the
+paper / simulated sigma_Fa over every row (``TOOL_RUNOUT_MM`` and the node YAMLs).
+Deterministic: seed 1 like ``fpj-sysid run`` (seed 0 for the campaigns, like
+``fpj-campaign``).
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 from fpj_common.materials import get_combination
 from fpj_sim.core.config import MachineConfig
-from fpj_sim.core.plant_table import PLANT_TABLE
+from fpj_sim.core.plant_table import PLANT_TABLE, TOOL_RUNOUT_MM
 from fpj_studies.campaign import compare, write_tables
 from fpj_studies.plant_calibration import (
     calibrate_thermal,
@@ -33,15 +37,18 @@ from fpj_studies.plant_calibration import (
     identify,
     reachability,
     reachability_lines,
+    runout_factor,
     scale_friction_variation,
     summary,
     write_disturbances,
+    write_runout,
     write_table,
 )
 
 ROOT = Path(__file__).resolve().parent.parent
 TABLE_PATH = ROOT / "fpj_sim" / "fpj_sim" / "core" / "plant_table.py"
 DISTURBANCE_PATH = ROOT / "src" / "fpj_common" / "fpj_common" / "process_disturbances.py"
+NODE_CONFIGS = sorted((ROOT / "fpj_sim" / "config").glob("*.yaml"))
 REFERENCE = "pehd_6082"
 
 
@@ -59,15 +66,27 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--max-evaluations", type=int, default=40, help="per round")
     parser.add_argument("--rounds", type=int, default=2, help="record / surrogate-fit rounds")
+    parser.add_argument(
+        "--tip-lag-s",
+        type=float,
+        default=None,
+        help="set the thermocouple's lag behind the tool face (a fixed physical parameter, "
+        "docs/sim.md) before calibrating the network; default: the table's",
+    )
     args = parser.parse_args(argv)
     rows = dict(PLANT_TABLE)
     if args.disturbances is not None:
-        factors, _ = campaign_sigma_ratios(args.disturbances / "before")
+        factors, before = campaign_sigma_ratios(args.disturbances / "before")
         print("paper / simulated sigma_TF (geometric mean per material):", factors)
         current = {m: get_combination(m).process_disturbances for m in rows}
         scaled = scale_friction_variation(current, factors)
         write_disturbances(DISTURBANCE_PATH, scaled)
         print(f"wrote {DISTURBANCE_PATH}")
+        factor = runout_factor(before)
+        runout_mm = TOOL_RUNOUT_MM * factor
+        print(f"paper / simulated sigma_Fa (geometric mean, all rows): {factor:.4f}")
+        write_runout(TABLE_PATH, NODE_CONFIGS, runout_mm)
+        print(f"tool run-out {TOOL_RUNOUT_MM:.4f} -> {runout_mm:.4f} mm: wrote {TABLE_PATH}")
         rows = {m: p.with_disturbances(scaled[m]) for m, p in rows.items()}
         after, results = campaign_sigma_ratios(args.disturbances / "after")
         print("after: paper / simulated sigma_TF:", after)
@@ -76,8 +95,11 @@ def main(argv: list[str] | None = None) -> int:
         print(f"wrote {markdown} and {csv_path}")
     elif not args.check:
         print("calibrating the PE-HD / 6082 thermal network against Table 2 ...", flush=True)
+        start = rows[REFERENCE]
+        if args.tip_lag_s is not None:
+            start = replace(start, tip_lag_s=args.tip_lag_s)
         best, _ = calibrate_thermal(
-            rows[REFERENCE], max_evaluations=args.max_evaluations, rounds=args.rounds
+            start, max_evaluations=args.max_evaluations, rounds=args.rounds
         )
         rows[REFERENCE] = best
         for name in PLANT_TABLE:

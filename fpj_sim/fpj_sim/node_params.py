@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from fpj_common.params import MACHINE_PROFILE_PARAM, ParamSpec
+from fpj_sim.core.plant_table import TOOL_RUNOUT_MM
 from fpj_sim.core.settings import DEFAULT_PARTICIPANTS
 
 SPECS = (
@@ -15,7 +16,7 @@ SPECS = (
     ParamSpec("noise_scale", 1.0, "factor on all sensor noise (0 = none)", 0.0, 10.0),
     ParamSpec("plant_model", "physical", "physical (thermal network) or ideal (eq. (7))"),
     ParamSpec("disturbance_scale", 1.0, "factor on the process disturbances", 0.0, 10.0),
-    ParamSpec("runout_amplitude_mm", 0.07, "axial run-out of the tool, mm", 0.0, 0.5),
+    ParamSpec("runout_amplitude_mm", TOOL_RUNOUT_MM, "axial run-out of the tool, mm", 0.0, 0.5),
     ParamSpec("faults", "", "channel:kind:start_s[:duration_s[:magnitude]]; ..."),
     ParamSpec("fault_time_base", "feed", "fault times count from: feed or weld"),
     ParamSpec("dwell_s", 1.0, "force near F_set this long before the feed, s", 0.0, 30.0),

@@ -144,7 +144,10 @@ def test_identified_model_predicts_a_held_out_step_test() -> None:
     sets = [run_step_test(speed_rpm=375.0, seed=11), run_step_test(speed_rpm=600.0, seed=12)]
     result = fit_force_model(sets, material="pehd_6082")
     held_out = run_step_test(speed_rpm=500.0, seed=13, step_mm=0.04, hold_range_s=(0.2, 0.8))
-    assert min(result.fit_percent) > 85.0
+    # the identification sets carry the seam's friction variation (16.8 %, docs/sim.md), which
+    # moves T and so the stiffness: 83-86 % at 375 1/min over three seed triples, 89-91 % at
+    # 600; the bar is the kappa_fit floor for eq. (7), and the held-out test keeps 85
+    assert min(result.fit_percent) > 80.0
     assert prediction_fit_percent(result.params, held_out) > 85.0
     # a model without the temperature-dependent gain predicts the same test much worse
     frozen = dataclasses.replace(result.params, gain_slope_n_per_mm_k=0.0)

@@ -172,10 +172,14 @@ def test_reset_makes_a_solve_independent_of_the_solves_before() -> None:
 LOOSE = {"eps_abs": 1e-4, "eps_rel": 1e-4}
 
 
+#: iteration limit of the tight OSQP reference
+TIGHT_MAX_ITER = 200000
+
+
 def _tight(cfg: MpcConfig) -> LtvMpc:
     """``cfg`` solved by OSQP alone to 1e-10 with polishing (an independent reference)."""
     tight = OsqpSolver(
-        eps_abs=1e-10, eps_rel=1e-10, max_iter=200000, polishing=True, warm_starting=False
+        eps_abs=1e-10, eps_rel=1e-10, max_iter=TIGHT_MAX_ITER, polishing=True, warm_starting=False
     )
     return LtvMpc(cfg, solver=tight)
 
@@ -239,10 +243,26 @@ def test_daqp_solution_is_the_exact_optimum_without_osqp() -> None:
     assert all(r.iterations == r.active_set_iterations for r in results)  # OSQP never ran
     assert any(r.active_set_iterations > 1 for r in results[1:])  # the active set changed
     assert any(np.any(np.abs(r.planned_input) >= 1.0 - 1e-12) for r in results)  # saturated
-    for res, ref in zip(results, reference, strict=True):  # the same QPs, tight OSQP
+    stalled = []
+    for k, (res, ref) in enumerate(zip(results, reference, strict=True)):  # tight OSQP
         assert not ref.fallback
+        if ref.iterations >= TIGHT_MAX_ITER:  # OSQP's ADMM stalled: SciPy's SLSQP instead
+            stalled.append(k)
+            continue
         np.testing.assert_allclose(res.planned_input, ref.planned_input, atol=1e-6)
         assert res.cost == pytest.approx(ref.cost, rel=1e-8, abs=1e-10)
+    assert len(stalled) <= 2  # the OSQP reference is there on almost every step
+    replay = LtvMpc(cfg)  # the same run again, to hand each stalled step's QP to SLSQP
+    x, u_prev = np.zeros(2), np.zeros(1)
+    n_uv = cfg.control_horizon * cfg.n_inputs  # the free moves (held after n_c)
+    for k, res in enumerate(results[: max(stalled, default=-1) + 1]):
+        ref_value = 1.0 if k < len(results) // 2 else 0.2
+        again = replay.step(x, A, B, reference=[ref_value], previous_input=u_prev)
+        np.testing.assert_array_equal(again.planned_input, res.planned_input)
+        if k in stalled:
+            plan = res.planned_input.ravel()[:n_uv]
+            np.testing.assert_allclose(_slsqp_plan(replay), plan, atol=1e-6)
+        x, u_prev = A @ x + B @ again.first_move, again.first_move
 
 
 def test_constant_and_per_stage_models_condense_alike() -> None:

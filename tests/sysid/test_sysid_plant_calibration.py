@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 
 from fpj_common import process_disturbances
 from fpj_common.materials import get_combination
@@ -21,13 +22,16 @@ from fpj_sim.core import plant_table
 from fpj_sim.core.config import MachineConfig
 from fpj_sim.core.plant_table import PLANT_TABLE, THERMAL_ROWS
 from fpj_studies.plant_calibration import (
+    MAX_FRICTION_VARIATION,
     SPEED_RANGE_RPM,
     RecordedSet,
     identify,
     reachability,
+    runout_factor,
     scale_friction_variation,
     surrogate_tip_c,
     write_disturbances,
+    write_runout,
     write_table,
 )
 
@@ -63,10 +67,10 @@ def test_disturbance_calibration_rewrites_the_material_database_module(tmp_path:
     target = tmp_path / "process_disturbances.py"
     target.write_text(Path(process_disturbances.__file__).read_text(encoding="utf-8"))
     current = {m: get_combination(m).process_disturbances for m in PLANT_TABLE}
-    scaled = scale_friction_variation(current, {"pehd_6082": 1.5, "ppscf_2024": 2.0})
-    assert scaled["pehd_6082"].friction_variation == pytest.approx(
-        1.5 * current["pehd_6082"].friction_variation
-    )
+    # a factor that stays below the cap for PE-HD, whatever the calibrated amplitude is
+    below_cap = 0.9 * MAX_FRICTION_VARIATION / current["pehd_6082"].friction_variation
+    scaled = scale_friction_variation(current, {"pehd_6082": below_cap, "ppscf_2024": 2.0})
+    assert scaled["pehd_6082"].friction_variation == pytest.approx(0.9 * MAX_FRICTION_VARIATION)
     assert scaled["ppscf_2024"].friction_variation == 0.25  # the cap
     assert scaled["pa6gf30_6082"] == current["pa6gf30_6082"]
     write_disturbances(target, scaled)
@@ -99,3 +103,45 @@ def test_surrogate_is_stable_or_rejects_a_trial_outside_the_physical_range() -> 
         assert np.all(np.isfinite(temps)) and 22.0 < temps[-1] < 600.0
     absurd = surrogate_tip_c(replace(pehd, zone_capacity_j_k=0.05), data)
     assert np.all(np.isnan(absurd))
+
+
+def test_runout_factor_is_the_geometric_mean_over_every_row() -> None:
+    from types import SimpleNamespace
+
+    def result(paper: float, sim: float) -> SimpleNamespace:
+        return SimpleNamespace(
+            row=SimpleNamespace(paper_axial_force_std_n=paper), axial_force_std_n=sim
+        )
+
+    # ratios 2 and 0.5 cancel; a row without a finite σ_Fa is left out
+    rows = [result(400.0, 200.0), result(100.0, 200.0), result(250.0, float("nan"))]
+    assert runout_factor(rows) == pytest.approx(1.0)
+    assert runout_factor([result(300.0, 200.0), result(300.0, 200.0)]) == pytest.approx(1.5)
+    with pytest.raises(RuntimeError, match="no row with a finite"):
+        runout_factor([result(250.0, float("nan"))])
+
+
+def test_runout_calibration_rewrites_the_table_constant_and_the_node_yamls(tmp_path: Path) -> None:
+    table = tmp_path / "plant_table.py"
+    table.write_text(Path(plant_table.__file__).read_text(encoding="utf-8"), encoding="utf-8")
+    config_dir = Path(__file__).resolve().parents[2] / "fpj_sim" / "config"
+    yamls = []
+    for source in sorted(config_dir.glob("*.yaml")):
+        copy = tmp_path / source.name
+        copy.write_text(source.read_text(encoding="utf-8"), encoding="utf-8")
+        yamls.append(copy)
+    write_runout(table, yamls, 0.0731)
+    assert runpy.run_path(str(table))["TOOL_RUNOUT_MM"] == 0.0731
+    # the rest of the table is untouched
+    assert runpy.run_path(str(table))["THERMAL_ROWS"] == THERMAL_ROWS
+    for copy in yamls:
+        params = yaml.safe_load(copy.read_text())["machine"]["ros__parameters"]
+        assert params["runout_amplitude_mm"] == 0.0731
+    # the shipped YAMLs carry the table's run-out (the calibration writes both)
+    for source in sorted(config_dir.glob("*.yaml")):
+        params = yaml.safe_load(source.read_text())["machine"]["ros__parameters"]
+        assert params["runout_amplitude_mm"] == pytest.approx(plant_table.TOOL_RUNOUT_MM, abs=5e-5)
+    broken = tmp_path / "broken.yaml"
+    broken.write_text("machine: {}\n", encoding="utf-8")
+    with pytest.raises(RuntimeError, match="no single runout_amplitude_mm"):
+        write_runout(table, [broken], 0.07)

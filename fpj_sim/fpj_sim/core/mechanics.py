@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from fpj_sim.core.materials import AMBIENT_C, TOOL_DIAMETER_MM, Aluminium, Mechanics
+from fpj_sim.core.plant_table import TOOL_RUNOUT_MM
 from fpj_sim.core.signals import FloatArray, first_order_response
 from fpj_sim.errors import ConfigError
 
@@ -54,14 +55,15 @@ class ForceDynamics:
         pole1_tau_s: slow time constant t1, s.
         pole2_tau_s: fast time constant t2, s.
         zero_tau_s: zero time constant tz, s (between t2 and t1: monotone step response).
-        runout_amplitude_mm: axial run-out of the tool face (sinusoid at n/60), mm.
+        runout_amplitude_mm: axial run-out of the tool face (sinusoid at n/60), mm; the
+            calibrated tool's by default (``core/plant_table.py``).
     """
 
     dead_time_s: float = 0.08
     pole1_tau_s: float = 0.15
     pole2_tau_s: float = 0.03
     zero_tau_s: float = 0.05
-    runout_amplitude_mm: float = 0.07
+    runout_amplitude_mm: float = TOOL_RUNOUT_MM
 
     def __post_init__(self) -> None:
         if not (self.dead_time_s >= 0 and self.pole1_tau_s > self.pole2_tau_s > 0):

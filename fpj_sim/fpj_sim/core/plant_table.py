@@ -16,6 +16,10 @@ from fpj_common.materials import get_combination
 from fpj_sim.core.plant import PlantParams
 from fpj_sim.errors import UnknownMaterialError
 
+#: the tool's axial run-out (face wobble, a sinusoid at n/60), mm: one number for the tool,
+#: scaled by ``calibrate_plant.py --disturbances`` to the paper's σ_Fa over Tables 4–6
+TOOL_RUNOUT_MM = 0.07327042119790986
+
 THERMAL_ROWS: dict[str, PlantParams] = {
     "pehd_6082": PlantParams(
         zone_capacity_j_k=6.731333209241137,

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 PROCESS_DISTURBANCES: dict[str, dict[str, float]] = {
     "pehd_6082": {
-        "friction_variation": 0.15198690820168873,
+        "friction_variation": 0.16816601821086788,
         "friction_correlation_mm": 20.0,
         "contact_variation": 0.0,
         "contact_correlation_mm": 20.0,
@@ -18,7 +18,7 @@ PROCESS_DISTURBANCES: dict[str, dict[str, float]] = {
         "thickness_correlation_mm": 20.0,
     },
     "pa6gf30_6082": {
-        "friction_variation": 0.20868089077612395,
+        "friction_variation": 0.25,
         "friction_correlation_mm": 20.0,
         "contact_variation": 0.0,
         "contact_correlation_mm": 20.0,

@@ -20,6 +20,7 @@ layer properties (:func:`derive_row`), the same scaling as eq. (8)–(9) in ``ma
 from __future__ import annotations
 
 import math
+import re
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -541,6 +542,45 @@ def campaign_sigma_ratios(
                 math.log(r.row.paper_tool_temperature_std_c / sim)
             )
     return {m: math.exp(float(np.mean(v))) for m, v in logs.items()}, list(results)
+
+
+def runout_factor(results: Sequence[object]) -> float:
+    """Geometric mean of paper σ_Fa / simulated σ_Fa over every row of a campaign.
+
+    σ_Fa is the tool's run-out (``k(T)·δ·sin φ``) with little else (docs/sim.md, "Axial
+    force"), so it scales with the run-out amplitude δ: this is the factor δ needs. One number
+    for the tool, from every row of every table: no row gets its own.
+    """
+    logs = [
+        math.log(r.row.paper_axial_force_std_n / r.axial_force_std_n)  # type: ignore[attr-defined]
+        for r in results
+        if math.isfinite(r.axial_force_std_n) and r.axial_force_std_n > 0  # type: ignore[attr-defined]
+    ]
+    if not logs:
+        msg = "no row with a finite σ_Fa: the run-out cannot be calibrated"
+        raise RuntimeError(msg)
+    return math.exp(float(np.mean(logs)))
+
+
+def write_runout(table_path: Path, yaml_paths: Sequence[Path], runout_mm: float) -> None:
+    """Rewrite ``TOOL_RUNOUT_MM`` in ``core/plant_table.py`` and the node YAMLs' run-out."""
+    text = table_path.read_text(encoding="utf-8")
+    text, count = re.subn(
+        r"^TOOL_RUNOUT_MM = .*$", f"TOOL_RUNOUT_MM = {runout_mm!r}", text, flags=re.M
+    )
+    if count != 1:
+        msg = f"{table_path}: no single TOOL_RUNOUT_MM line to rewrite"
+        raise RuntimeError(msg)
+    table_path.write_text(text, encoding="utf-8")
+    for path in yaml_paths:
+        text = path.read_text(encoding="utf-8")
+        text, count = re.subn(
+            r"^(\s*runout_amplitude_mm: )[0-9.eE+-]+", rf"\g<1>{runout_mm:.4f}", text, flags=re.M
+        )
+        if count != 1:
+            msg = f"{path}: no single runout_amplitude_mm line to rewrite"
+            raise RuntimeError(msg)
+        path.write_text(text, encoding="utf-8")
 
 
 def scale_friction_variation(
