@@ -136,8 +136,8 @@ parameters:
     low: 0.05
     high: 0.09
     source: >-
-      axial run-out of the tool face (tool clamping, wear); 0.07 mm gives the paper's
-      sigma_Fa of 190-330 N (Table 4)
+      axial run-out of the tool face (tool clamping, wear); 0.05-0.09 mm spans the paper's
+      sigma_Fa of 190-330 N (Table 4), around the calibrated tool's 0.0733 mm
   # --- sensors ------------------------------------------------------------------------------
   - name: tc_noise
     path: machine.sensors.thermocouple_noise_c

@@ -562,25 +562,27 @@ def runout_factor(results: Sequence[object]) -> float:
     return math.exp(float(np.mean(logs)))
 
 
+def _rewrite_one_line(path: Path, pattern: str, replacement: str, what: str) -> None:
+    """Replace the one line of ``path`` that matches ``pattern`` (multiline regex)."""
+    text, count = re.subn(pattern, replacement, path.read_text(encoding="utf-8"), flags=re.M)
+    if count != 1:
+        msg = f"{path}: no single {what} line to rewrite"
+        raise RuntimeError(msg)
+    path.write_text(text, encoding="utf-8")
+
+
 def write_runout(table_path: Path, yaml_paths: Sequence[Path], runout_mm: float) -> None:
     """Rewrite ``TOOL_RUNOUT_MM`` in ``core/plant_table.py`` and the node YAMLs' run-out."""
-    text = table_path.read_text(encoding="utf-8")
-    text, count = re.subn(
-        r"^TOOL_RUNOUT_MM = .*$", f"TOOL_RUNOUT_MM = {runout_mm!r}", text, flags=re.M
+    _rewrite_one_line(
+        table_path, r"^TOOL_RUNOUT_MM = .*$", f"TOOL_RUNOUT_MM = {runout_mm!r}", "TOOL_RUNOUT_MM"
     )
-    if count != 1:
-        msg = f"{table_path}: no single TOOL_RUNOUT_MM line to rewrite"
-        raise RuntimeError(msg)
-    table_path.write_text(text, encoding="utf-8")
     for path in yaml_paths:
-        text = path.read_text(encoding="utf-8")
-        text, count = re.subn(
-            r"^(\s*runout_amplitude_mm: )[0-9.eE+-]+", rf"\g<1>{runout_mm:.4f}", text, flags=re.M
+        _rewrite_one_line(
+            path,
+            r"^(\s*runout_amplitude_mm: )[0-9.eE+-]+",
+            rf"\g<1>{runout_mm:.4f}",
+            "runout_amplitude_mm",
         )
-        if count != 1:
-            msg = f"{path}: no single runout_amplitude_mm line to rewrite"
-            raise RuntimeError(msg)
-        path.write_text(text, encoding="utf-8")
 
 
 def scale_friction_variation(
