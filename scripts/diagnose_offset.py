@@ -1,0 +1,117 @@
+"""Mean T_F error of our profile on a few rows, with node parameters changed (docs/control.md).
+
+Usage (in the workspace, ``source scripts/env.sh``; a ROS domain of your own)::
+
+    python scripts/diagnose_offset.py                                   # as calibrated
+    python scripts/diagnose_offset.py --temperature-mpc '{"overshoot_limit_c": 100.0}'
+    python scripts/diagnose_offset.py --machine '{"disturbance_scale": 0.0}'
+    python scripts/diagnose_offset.py --machine '{"plant_model": "ideal"}'
+    python scripts/diagnose_offset.py --profile 600 --setpoint 240 --machine '{...}'
+
+Each row is one weld through the in-process graph (seed 0, 200 mm, lock-step) with bags in
+``--output``; it prints |T̄_F − T_set| and σ_TF over the stationary window, and with
+``--profile V --setpoint T`` the mean error and speed per 10 mm of seam of that row.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from fpj_common.jobs import WeldJobSpec
+from fpj_recording.bag.analysis import load_weld_series, weld_report
+from fpj_recording.bag.reader import WeldBagReader
+from fpj_studies.graph import GraphOptions, InProcessGraph
+
+ROWS = (
+    ("pehd_6082", 450.0, 240.0),
+    ("pehd_6082", 600.0, 220.0),
+    ("pehd_6082", 600.0, 240.0),
+    ("pehd_6082", 600.0, 260.0),
+    ("pa6gf30_6082", 560.0, 260.0),
+    ("pa6gf30_6082", 600.0, 290.0),
+)
+
+
+def _params(text: str) -> dict[str, object]:
+    value = json.loads(text)
+    if not isinstance(value, dict):
+        msg = f"expected a JSON object of node parameters, got {text!r}"
+        raise argparse.ArgumentTypeError(msg)
+    return value
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the rows and print their mean error; 0 on success."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--temperature-mpc", type=_params, default={}, metavar="JSON")
+    parser.add_argument("--machine", type=_params, default={}, metavar="JSON")
+    parser.add_argument("--controller-profile", default="fpj")
+    parser.add_argument("--profile", type=float, default=None, metavar="V", help="feed rate")
+    parser.add_argument("--setpoint", type=float, default=240.0, metavar="T")
+    parser.add_argument("--output", type=Path, default=None)
+    args = parser.parse_args(argv)
+    output = args.output or Path(tempfile.mkdtemp(prefix="fpj-offset-"))
+    output.mkdir(parents=True, exist_ok=True)
+    options = GraphOptions(
+        output_dir=output,
+        domain_id=int(os.environ.get("ROS_DOMAIN_ID", "0")),
+        controller_profile=args.controller_profile,
+        temperature_mpc=args.temperature_mpc,
+        machine=args.machine,
+    )
+    with InProcessGraph(options) as graph:
+        for material, feed, setpoint in ROWS:
+            if args.profile is not None and (feed, setpoint) != (args.profile, args.setpoint):
+                continue
+            job = WeldJobSpec(
+                weld_id=f"{material}-{feed:.0f}-{setpoint:.0f}",
+                material=material,
+                feed_rate_mm_min=feed,
+                force_setpoint_n=2000.0,
+                temperature_setpoint_c=setpoint,
+                n_start_rpm=500.0,
+                seam_length_mm=200.0,
+                seed=0,
+            )
+            run = graph.run_weld(job)
+            assert run.bag_path is not None
+            with WeldBagReader(run.bag_path) as reader:
+                series = load_weld_series(reader)
+            report = weld_report(series)
+            print(
+                f"{job.weld_id}: T_F - T_set {report.tool_temperature_c.mean - setpoint:+.2f} K, "
+                f"sigma {report.tool_temperature_c.std:.2f} K",
+                flush=True,
+            )
+            if args.profile is not None:
+                _print_profile(series, setpoint)
+    return 0
+
+
+def _print_profile(series: object, setpoint: float) -> None:
+    """Mean T_F error and spindle speed per 10 mm of the stationary window."""
+    t = np.asarray(series.tool_temperature_t_s)  # type: ignore[attr-defined]
+    temp = np.asarray(series.tool_temperature_c)  # type: ignore[attr-defined]
+    axis_t = np.asarray(series.axis_t_s)  # type: ignore[attr-defined]
+    x = np.asarray(series.seam_position_mm)  # type: ignore[attr-defined]
+    speed = np.asarray(series.spindle_speed_rpm)  # type: ignore[attr-defined]
+    x_of_sample = np.interp(t, axis_t, x)
+    print("  seam mm   T_F - T_set K   n 1/min")
+    for low in range(60, 190, 10):
+        in_temp = (x_of_sample >= low) & (x_of_sample < low + 10)
+        in_axis = (x >= low) & (x < low + 10)
+        print(
+            f"  {low:3d}-{low + 10:3d}   {temp[in_temp].mean() - setpoint:+13.2f}   "
+            f"{speed[in_axis].mean():7.0f}"
+        )
+
+
+if __name__ == "__main__":
+    sys.exit(main())
