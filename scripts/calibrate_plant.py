@@ -44,12 +44,22 @@ from fpj_studies.plant_calibration import (
     write_runout,
     write_table,
 )
+from fpj_tools.argtypes import finite_float
 
 ROOT = Path(__file__).resolve().parent.parent
 TABLE_PATH = ROOT / "fpj_sim" / "fpj_sim" / "core" / "plant_table.py"
 DISTURBANCE_PATH = ROOT / "src" / "fpj_common" / "fpj_common" / "process_disturbances.py"
 NODE_CONFIGS = sorted((ROOT / "fpj_sim" / "config").glob("*.yaml"))
 REFERENCE = "pehd_6082"
+
+
+def _positive_seconds(text: str) -> float:
+    """A finite time > 0 s (argparse type: a bad value is one line and exit 2)."""
+    value = finite_float(text)
+    if value <= 0.0:
+        msg = f"must be > 0 s, got {text!r}"
+        raise argparse.ArgumentTypeError(msg)
+    return value
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -68,7 +78,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--rounds", type=int, default=2, help="record / surrogate-fit rounds")
     parser.add_argument(
         "--tip-lag-s",
-        type=float,
+        type=_positive_seconds,
         default=None,
         help="set the thermocouple's lag behind the tool face (a fixed physical parameter, "
         "docs/sim.md) before calibrating the network; default: the table's",
@@ -76,6 +86,8 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     rows = dict(PLANT_TABLE)
     if args.disturbances is not None:
+        for stage in ("before", "after"):
+            (args.disturbances / stage).mkdir(parents=True, exist_ok=True)
         factors, before = campaign_sigma_ratios(args.disturbances / "before")
         print("paper / simulated sigma_TF (geometric mean per material):", factors)
         current = {m: get_combination(m).process_disturbances for m in rows}
