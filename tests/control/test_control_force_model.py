@@ -93,6 +93,17 @@ def test_gain_softens_with_temperature_down_to_its_floor() -> None:
     np.testing.assert_allclose(gains, [5800.0, 5000.0, 4200.0, 1000.0])
 
 
+def test_curved_gain_is_the_parabola_held_at_its_vertex_and_floor() -> None:
+    curved = dataclasses.replace(PARAMS, gain_curvature_n_per_mm_k2=-0.02)
+    # K = 5000 - 8 D - 0.02 D^2, D = T - 240: vertex at D = -200 (T = 40 degC, K = 5800)
+    gains = force_gain_n_per_mm(curved, [0.0, 40.0, 140.0, 240.0, 340.0, 700.0])
+    np.testing.assert_allclose(gains, [5800.0, 5800.0, 5600.0, 5000.0, 4000.0, 1000.0])
+    sweep = force_gain_n_per_mm(curved, np.linspace(-50.0, 800.0, 500))
+    assert np.all(np.diff(sweep) <= 0.0)  # never stiffer when hotter
+    with pytest.raises(ModelParameterError, match="gain_curvature_n_per_mm_k2 must be <= 0"):
+        dataclasses.replace(PARAMS, gain_curvature_n_per_mm_k2=0.001)
+
+
 @pytest.mark.parametrize(
     ("change", "match"),
     [
@@ -114,6 +125,18 @@ def test_yaml_round_trip_and_bad_files(tmp_path) -> None:
     params = dataclasses.replace(PARAMS, material="pehd_6082", source="test", fit={"a": 1.0})
     save_force_model(path, params)
     assert load_force_model(path) == params
+    curved = dataclasses.replace(params, gain_curvature_n_per_mm_k2=-0.0175)
+    save_force_model(path, curved)
+    assert load_force_model(path) == curved
+    # a version 1 file (before the curvature) reads as the linear gain
+    lines = path.read_text().splitlines(keepends=True)
+    old = "".join(
+        "version: 1\n" if line.startswith("version:") else line
+        for line in lines
+        if "gain_curvature_n_per_mm_k2" not in line
+    )
+    (tmp_path / "v1.yaml").write_text(old)
+    assert load_force_model(tmp_path / "v1.yaml") == params
     (tmp_path / "other.yaml").write_text("format: fpj_temperature_model\nversion: 1\n")
     with pytest.raises(ModelFileError, match="is not a fpj_force_model file"):
         load_force_model(tmp_path / "other.yaml")
@@ -144,13 +167,18 @@ def test_identified_model_predicts_a_held_out_step_test() -> None:
     sets = [run_step_test(speed_rpm=375.0, seed=11), run_step_test(speed_rpm=600.0, seed=12)]
     result = fit_force_model(sets, material="pehd_6082")
     held_out = run_step_test(speed_rpm=500.0, seed=13, step_mm=0.04, hold_range_s=(0.2, 0.8))
-    # the identification sets carry the seam's friction variation (16.8 %, docs/sim.md), which
-    # moves T and so the stiffness: 83-86 % at 375 1/min over three seed triples, 89-91 % at
-    # 600; the bar is the kappa_fit floor for eq. (7), and the held-out test keeps 85
-    assert min(result.fit_percent) > 80.0
+    assert min(result.fit_percent) > 85.0
     assert prediction_fit_percent(result.params, held_out) > 85.0
+    # the seam's friction variation moves T over 80-310 degC in these sets; the linear gain
+    # cannot follow the stiffness's curvature over that span (83-90 % at 375 1/min over four
+    # seed triples, against 96-98 % with the curvature)
+    linear = fit_force_model(sets, material="pehd_6082", curved_gain=False)
+    assert linear.params.gain_curvature_n_per_mm_k2 == 0.0
+    assert min(result.fit_percent) > min(linear.fit_percent) + 5.0
     # a model without the temperature-dependent gain predicts the same test much worse
-    frozen = dataclasses.replace(result.params, gain_slope_n_per_mm_k=0.0)
+    frozen = dataclasses.replace(
+        result.params, gain_slope_n_per_mm_k=0.0, gain_curvature_n_per_mm_k2=0.0
+    )
     assert (
         prediction_fit_percent(frozen, held_out)
         < prediction_fit_percent(result.params, held_out) - 20.0

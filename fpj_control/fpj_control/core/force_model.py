@@ -4,7 +4,11 @@ Continuous model: two poles, one zero, a pure dead time and a gain that falls wi
 temperature (hotter aluminium yields)::
 
     F_a(s) = K(T) (1 + s t_z) e^(-s theta) / ((1 + s t_1)(1 + s t_2)) E_t(s)
-    K(T)   = max(K_ref + dK/dT (T - T_ref), K_min)                       N/mm
+    K(T)   = max(K_ref + dK/dT D + c D^2, K_min),  D = T - T_ref          N/mm
+
+The gain is the second-order expansion of a concave softening law about ``T_ref`` (a metal's
+flow stress falls faster the hotter it is, so ``c <= 0``); below the parabola's vertex it is held
+at the vertex value, so the gain never rises with temperature. ``c = 0`` is the linear gain.
 
 The rational part is split into two first-order modes ``g_i / (1 + s t_i)`` (``g_1 + g_2 = 1``)
 whose states ``z_1 + z_2 = F_a`` are in newtons. The exact zero-order-hold discretisation with
@@ -43,8 +47,8 @@ FloatArray = NDArray[np.float64]
 
 #: the ``format`` key of a force model file
 FORCE_MODEL_FILE_FORMAT = "fpj_force_model"
-#: the ``version`` written (and the highest read)
-FORCE_MODEL_FILE_VERSION = 1
+#: the ``version`` written (and the highest read); version 1 files have no curvature (``c = 0``)
+FORCE_MODEL_FILE_VERSION = 2
 
 _PARAM_KEYS = (
     "gain_ref_n_per_mm",
@@ -55,16 +59,19 @@ _PARAM_KEYS = (
     "pole1_tau_s",
     "pole2_tau_s",
     "zero_tau_s",
+    "gain_curvature_n_per_mm_k2",
 )
-#: the file layout (all parameters required)
+#: the file layout (every parameter but the curvature required: version 1 files lack it)
 FORCE_MODEL_FILE = ModelFileFormat(
     name=FORCE_MODEL_FILE_FORMAT,
     kind="force model",
     version=FORCE_MODEL_FILE_VERSION,
     keys=_PARAM_KEYS,
+    required=len(_PARAM_KEYS) - 1,
     header=(
         "# Plunge depth -> axial force model of fpj_control (two poles, one zero, dead time,\n"
-        "# gain K(T) = max(K_ref + dK/dT (T - T_ref), K_min)). N/mm, N/(mm K), degC, s.\n"
+        "# gain K(T) = max(K_ref + dK/dT D + c D^2, K_min), D = T - T_ref, held at the\n"
+        "# vertex below it). N/mm, N/(mm K), N/(mm K^2), degC, s.\n"
         "# Written by fpj-identify-force (step tests on the simulated machine).\n"
     ),
 )
@@ -83,6 +90,8 @@ class ForceModelParams:
         pole1_tau_s: slow time constant ``t_1``, s.
         pole2_tau_s: fast time constant ``t_2``, s (``0 < t_2 < t_1``).
         zero_tau_s: zero time constant ``t_z``, s (>= 0).
+        gain_curvature_n_per_mm_k2: ``c`` of the gain, N/(mm K^2) (<= 0: softening
+            accelerates with temperature; 0 = linear gain).
         material: material preset the parameters were identified on.
         source: where the numbers come from.
         fit: fit metrics written by the identification (name -> value).
@@ -96,6 +105,7 @@ class ForceModelParams:
     pole1_tau_s: float
     pole2_tau_s: float
     zero_tau_s: float
+    gain_curvature_n_per_mm_k2: float = 0.0
     material: str = ""
     source: str = ""
     fit: Mapping[str, float] = field(default_factory=dict)
@@ -114,6 +124,12 @@ class ForceModelParams:
                 f"gain_slope_n_per_mm_k must be <= 0 (softening), got {self.gain_slope_n_per_mm_k}"
             )
             raise ModelParameterError(msg)
+        if self.gain_curvature_n_per_mm_k2 > 0.0:
+            msg = (
+                "gain_curvature_n_per_mm_k2 must be <= 0 (softening accelerates with "
+                f"temperature), got {self.gain_curvature_n_per_mm_k2}"
+            )
+            raise ModelParameterError(msg)
         require_non_negative(self, ("dead_time_s", "zero_tau_s"), error=ModelParameterError)
         if not 0.0 < self.pole2_tau_s < self.pole1_tau_s:
             msg = (
@@ -125,11 +141,17 @@ class ForceModelParams:
 
 
 def force_gain_n_per_mm(params: ForceModelParams, temperature_c: ArrayLike) -> FloatArray:
-    """Static gain ``K(T) = max(K_ref + dK/dT (T - T_ref), K_min)``, N/mm (softening)."""
-    temp = np.asarray(temperature_c, dtype=float)
-    gain = params.gain_ref_n_per_mm + params.gain_slope_n_per_mm_k * (
-        temp - params.reference_temperature_c
-    )
+    """Static gain ``K(T) = max(K_ref + dK/dT D + c D^2, K_min)``, ``D = T - T_ref``, N/mm.
+
+    With ``c < 0`` the parabola peaks at ``D_v = -dK/dT / (2 c)`` (at or below ``T_ref``);
+    colder than that the gain keeps its peak value, so it never rises with temperature.
+    """
+    delta = np.asarray(temperature_c, dtype=float) - params.reference_temperature_c
+    slope = params.gain_slope_n_per_mm_k
+    curvature = params.gain_curvature_n_per_mm_k2
+    if curvature < 0.0:
+        delta = np.maximum(delta, -slope / (2.0 * curvature))
+    gain = params.gain_ref_n_per_mm + slope * delta + curvature * delta * delta
     return np.maximum(gain, params.gain_min_n_per_mm)
 
 

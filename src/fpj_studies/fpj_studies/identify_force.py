@@ -208,10 +208,11 @@ class ForceFitResult:
 
 
 def _params_from(z: FloatArray, reference_c: float, material: str) -> ForceModelParams:
-    gain, slope, theta, tau1, ratio, tau_z = (float(v) for v in z)
+    gain, slope, theta, tau1, ratio, tau_z = (float(v) for v in z[:6])
     return ForceModelParams(
         gain_ref_n_per_mm=gain,
         gain_slope_n_per_mm_k=slope,
+        gain_curvature_n_per_mm_k2=float(z[6]) if len(z) > 6 else 0.0,
         reference_temperature_c=reference_c,
         gain_min_n_per_mm=0.2 * gain,
         dead_time_s=theta,
@@ -228,11 +229,19 @@ def fit_force_model(
     reference_temperature_c: float = 240.0,
     material: str = "",
     skip_s: float = 0.5,
+    curved_gain: bool = True,
 ) -> ForceFitResult:
-    """Fit ``K_ref, dK/dT, theta, t_1, t_2, t_z`` to step tests (bounded least squares).
+    """Fit ``K_ref, dK/dT, c, theta, t_1, t_2, t_z`` to step tests (bounded least squares).
 
     The residual of each set is the revolution-averaged measured minus model force, divided by
     the spread of the measured one (the squared NRMSEs are summed).
+
+    Args:
+        sets: the step tests.
+        reference_temperature_c: ``T_ref`` of the gain, degC.
+        material: written into the parameters.
+        skip_s: the first seconds of each set left out.
+        curved_gain: fit the gain's curvature ``c`` (``False``: the linear gain, ``c = 0``).
     """
     if not sets:
         msg = "no step tests given"
@@ -258,9 +267,9 @@ def fit_force_model(
             parts.append((model - measured) / spread)
         return np.concatenate(parts)
 
-    z0 = np.array([5000.0, -5.0, 0.08, 0.2, 0.2, 0.05])
-    lower = [100.0, -100.0, 0.0, 0.005, 0.01, 0.0]
-    upper = [1e5, 0.0, 0.5, 2.0, 0.99, 1.0]
+    z0 = np.array([5000.0, -5.0, 0.08, 0.2, 0.2, 0.05] + ([-0.01] if curved_gain else []))
+    lower = [100.0, -100.0, 0.0, 0.005, 0.01, 0.0] + ([-1.0] if curved_gain else [])
+    upper = [1e5, 0.0, 0.5, 2.0, 0.99, 1.0] + ([0.0] if curved_gain else [])
     sol = optimize.least_squares(residuals, z0, bounds=(lower, upper), x_scale="jac")
     params = _params_from(sol.x, reference_temperature_c, material)
     fits = tuple(prediction_fit_percent(params, data, skip_s=skip_s) for data in sets)
@@ -273,8 +282,11 @@ def identify(
     speeds_rpm: Sequence[float] = (375.0, 600.0),
     validation_speed_rpm: float = 500.0,
     seed: int = 1,
+    curved_gain: bool = True,
 ) -> tuple[ForceFitResult, float]:
     """Step tests at ``speeds_rpm`` (fit) and at ``validation_speed_rpm`` (held out).
+
+    ``curved_gain=False`` fits the linear gain (see :func:`fit_force_model`).
 
     Returns:
         The fit (its parameters carry the metrics in ``fit``) and the held-out fit, %.
@@ -286,7 +298,7 @@ def identify(
     held_out = run_step_test(
         material=material, speed_rpm=validation_speed_rpm, seed=seed + len(sets)
     )
-    result = fit_force_model(sets, material=material)
+    result = fit_force_model(sets, material=material, curved_gain=curved_gain)
     held = prediction_fit_percent(result.params, held_out)
     metrics = {
         f"fit_percent_{n:g}rpm": f for n, f in zip(speeds_rpm, result.fit_percent, strict=True)
@@ -313,19 +325,24 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--speeds", type=float, nargs="+", default=[375.0, 600.0])
     parser.add_argument("--validation-speed", type=float, default=500.0)
     parser.add_argument("--seed", type=seed_int, default=1, help="0 .. 2^32 - 1")
+    parser.add_argument(
+        "--linear-gain", action="store_true", help="fit K(T) without its curvature (c = 0)"
+    )
     args = parser.parse_args(argv)
     result, held = identify(
         material=args.material,
         speeds_rpm=args.speeds,
         validation_speed_rpm=args.validation_speed,
         seed=args.seed,
+        curved_gain=not args.linear_gain,
     )
     out = args.out or default_force_model_path(args.material)
     save_force_model(out, result.params)
     p = result.params
     print(
         f"K_ref = {p.gain_ref_n_per_mm:.1f} N/mm at {p.reference_temperature_c:g} degC, "
-        f"dK/dT = {p.gain_slope_n_per_mm_k:.3f} N/(mm K), theta = {p.dead_time_s:.4f} s, "
+        f"dK/dT = {p.gain_slope_n_per_mm_k:.3f} N/(mm K), "
+        f"c = {p.gain_curvature_n_per_mm_k2:.5f} N/(mm K^2), theta = {p.dead_time_s:.4f} s, "
         f"t1 = {p.pole1_tau_s:.4f} s, t2 = {p.pole2_tau_s:.4f} s, tz = {p.zero_tau_s:.4f} s"
     )
     for name, fit in zip(result.set_names, result.fit_percent, strict=True):
