@@ -25,8 +25,9 @@ from pathlib import Path
 import numpy as np
 
 from fpj_common.jobs import WeldJobSpec
-from fpj_recording.bag.analysis import load_weld_series, weld_report
+from fpj_recording.bag.analysis import WeldSeries, load_weld_series, weld_report
 from fpj_recording.bag.reader import WeldBagReader
+from fpj_studies.errors import StudiesError
 from fpj_studies.graph import GraphOptions, InProcessGraph
 
 ROWS = (
@@ -66,9 +67,19 @@ def main(argv: list[str] | None = None) -> int:
         temperature_mpc=args.temperature_mpc,
         machine=args.machine,
     )
+    try:
+        _run(options, args.profile, args.setpoint)
+    except StudiesError as exc:  # a refused parameter or job: one line, no traceback
+        print(f"diagnose_offset: {exc}", file=sys.stderr)
+        return 2
+    return 0
+
+
+def _run(options: GraphOptions, profile: float | None, profile_setpoint: float) -> None:
+    """Weld the rows (only ``profile``/``profile_setpoint`` if a profile is asked for)."""
     with InProcessGraph(options) as graph:
         for material, feed, setpoint in ROWS:
-            if args.profile is not None and (feed, setpoint) != (args.profile, args.setpoint):
+            if profile is not None and (feed, setpoint) != (profile, profile_setpoint):
                 continue
             job = WeldJobSpec(
                 weld_id=f"{material}-{feed:.0f}-{setpoint:.0f}",
@@ -90,18 +101,17 @@ def main(argv: list[str] | None = None) -> int:
                 f"sigma {report.tool_temperature_c.std:.2f} K",
                 flush=True,
             )
-            if args.profile is not None:
+            if profile is not None:
                 _print_profile(series, setpoint)
-    return 0
 
 
-def _print_profile(series: object, setpoint: float) -> None:
+def _print_profile(series: WeldSeries, setpoint: float) -> None:
     """Mean T_F error and spindle speed per 10 mm of the stationary window."""
-    t = np.asarray(series.tool_temperature_t_s)  # type: ignore[attr-defined]
-    temp = np.asarray(series.tool_temperature_c)  # type: ignore[attr-defined]
-    axis_t = np.asarray(series.axis_t_s)  # type: ignore[attr-defined]
-    x = np.asarray(series.seam_position_mm)  # type: ignore[attr-defined]
-    speed = np.asarray(series.spindle_speed_rpm)  # type: ignore[attr-defined]
+    t = np.asarray(series.tool_temperature_t_s)
+    temp = np.asarray(series.tool_temperature_c)
+    axis_t = np.asarray(series.axis_t_s)
+    x = np.asarray(series.seam_position_mm)
+    speed = np.asarray(series.spindle_speed_rpm)
     x_of_sample = np.interp(t, axis_t, x)
     print("  seam mm   T_F - T_set K   n 1/min")
     for low in range(60, 190, 10):
