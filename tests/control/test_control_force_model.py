@@ -159,6 +159,13 @@ def test_shipped_model_matches_the_plant_stiffness() -> None:
     )
     assert params.gain_ref_n_per_mm == pytest.approx(true_gain, rel=0.05)
     assert params.gain_slope_n_per_mm_k < 0.0  # hotter aluminium yields
+    # over the weld's range the identified gain follows the plant's stiffness (0.4 % off as
+    # shipped; the linear gain it replaced was 9 % off at 80 degC)
+    temps = np.linspace(80.0, 330.0, 26)
+    plant = preset.mechanics.stiffness_cold_n_per_mm * softening_factor(
+        temps, preset.aluminium, preset.mechanics
+    )
+    np.testing.assert_allclose(force_gain_n_per_mm(params, temps), plant, rtol=0.02)
     assert params.fit["held_out_fit_percent_500rpm"] > 85.0
 
 
@@ -169,9 +176,9 @@ def test_identified_model_predicts_a_held_out_step_test() -> None:
     held_out = run_step_test(speed_rpm=500.0, seed=13, step_mm=0.04, hold_range_s=(0.2, 0.8))
     assert min(result.fit_percent) > 85.0
     assert prediction_fit_percent(result.params, held_out) > 85.0
-    # the seam's friction variation moves T over 80-310 degC in these sets; the linear gain
+    # the seam's friction variation moves T over 75-310 degC in these sets; the linear gain
     # cannot follow the stiffness's curvature over that span (83-90 % at 375 1/min over four
-    # seed triples, against 96-98 % with the curvature)
+    # seed triples, against 94-98 % with the curvature)
     linear = fit_force_model(sets, material="pehd_6082", curved_gain=False)
     assert linear.params.gain_curvature_n_per_mm_k2 == 0.0
     assert min(result.fit_percent) > min(linear.fit_percent) + 5.0
