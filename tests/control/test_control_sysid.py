@@ -11,11 +11,12 @@ from fpj_control.core.sysid import (
     IdentificationError,
     IdentificationSet,
     fit_temperature_model,
+    fit_two_mode_model,
     kappa_fit_percent,
     nrmse,
     simulate_euler,
 )
-from fpj_control.core.temperature_model import TABLE2_PEHD_6082
+from fpj_control.core.temperature_model import TABLE2_PEHD_6082, TemperatureModelParams
 
 #: Table 1: feed rate, n_start, n_step1, n_step2 (PS1..PS10)
 TABLE1 = [
@@ -136,3 +137,68 @@ def test_short_or_bad_sets_are_rejected() -> None:
         IdentificationSet("nan", t, bad, t, 450.0)
     with pytest.raises(IdentificationError, match="feed rate"):
         IdentificationSet("v0", t, t, t, 0.0)
+
+
+# --- eq. (7) with the slow mode (fpj's extension) ---
+
+TWO_MODE = TemperatureModelParams(
+    c1_c_per_w=0.35,
+    c2_c_min_per_mm=-0.38,
+    c3_c_min2_per_mm2=1.2e-4,
+    c4=5.1,
+    tau_s=0.8,
+    slow_fraction=0.89,
+    slow_time_constant_s=17.0,
+)
+
+
+def _two_mode_sets(noise_c: float) -> list[IdentificationSet]:
+    """Table 1's power sequences with T_F from the slow-mode model (its Euler recursion)."""
+    out = []
+    for k, row in enumerate(TABLE1):
+        s = _synthetic_set(k, row, noise_c=0.0)
+        model = simulate_euler(TWO_MODE, s.time_s, s.power_w, float(row[0]), 180.0)
+        noise = np.random.default_rng(100 + k).normal(0.0, noise_c, model.size)
+        out.append(IdentificationSet(s.name, s.time_s, s.power_w, model + noise, float(row[0])))
+    return out
+
+
+def test_two_mode_euler_is_the_two_stores_stepped_one_by_one() -> None:
+    s = _synthetic_set(2, TABLE1[2], noise_c=0.0)
+    got = simulate_euler(TWO_MODE, s.time_s, s.power_w, 350.0, 180.0)
+    p = TWO_MODE
+    feed = p.c2_c_min_per_mm * 350.0 + p.c3_c_min2_per_mm2 * 350.0**2 + p.c4 * 22.0
+    temp = slow = 180.0
+    for i in range(s.time_s.size - 1):
+        dt = s.time_s[i + 1] - s.time_s[i]
+        t_eq = p.c1_c_per_w * s.power_w[i] + feed
+        temp, slow = (
+            temp + ((1 - p.slow_fraction) * t_eq + p.slow_fraction * slow - temp) / p.tau_s * dt,
+            slow + (t_eq - slow) / p.slow_time_constant_s * dt,
+        )
+        assert got[i + 1] == pytest.approx(temp, rel=1e-9)
+
+
+@pytest.mark.slow  # a 7-parameter search, seconds
+def test_two_mode_fit_recovers_the_slow_mode() -> None:
+    sets = _two_mode_sets(noise_c=0.3)
+    eq7 = fit_temperature_model(sets)
+    fit = fit_two_mode_model(sets, eq7=eq7)
+    for name in (
+        "c1_c_per_w",
+        "c4",
+        "tau_s",
+        "slow_fraction",
+        "slow_time_constant_s",
+    ):
+        assert getattr(fit.params, name) == pytest.approx(getattr(TWO_MODE, name), rel=0.03), name
+    assert fit.summed_nrmse < 0.5 * eq7.summed_nrmse
+    assert min(fit.kappa_fit_percent) > min(eq7.kappa_fit_percent) + 3.0
+
+
+@pytest.mark.slow
+def test_two_mode_fit_of_eq7_data_is_no_worse_than_eq7() -> None:
+    sets = [_synthetic_set(k, row, noise_c=1.0) for k, row in enumerate(TABLE1)]
+    eq7 = fit_temperature_model(sets)
+    fit = fit_two_mode_model(sets, eq7=eq7)
+    assert fit.summed_nrmse <= eq7.summed_nrmse

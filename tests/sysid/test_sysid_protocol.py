@@ -187,6 +187,25 @@ def test_cli_writes_the_model_the_mpc_loads_and_the_plot(
     assert cli_fit.plot.stat().st_size > 10_000
 
 
+def test_cli_fits_the_slow_mode_closer_than_eq7(
+    noisy_bags: list[Path], noisy_fit: FitResult, tmp_path: Path
+) -> None:
+    """``--slow-mode``: the model of our profile, identified on the same bags."""
+    model_path = tmp_path / "slow.yaml"
+    stdout = io.StringIO()
+    with contextlib.redirect_stdout(stdout):
+        code = main(["fit", *map(str, noisy_bags), "-o", str(model_path), "--slow-mode"])
+    assert code == EXIT_OK
+    model = load_temperature_model(model_path)
+    assert model.has_slow_mode and "slow mode" in model.source
+    assert 0.5 < model.slow_fraction < 0.99 and 5.0 < model.slow_time_constant_s < 60.0
+    assert model.tau_s < 0.5 * noisy_fit.params.tau_s  # the fast store is the friction zone
+    assert model.fit["summed_nrmse"] < 0.6 * noisy_fit.summed_nrmse
+    for ps, kappa in zip(TABLE1, noisy_fit.kappa_fit_percent, strict=True):
+        assert model.fit[f"kappa_fit_{ps.name}_percent"] > kappa
+    assert "beta" in stdout.getvalue() and "tau_s" in stdout.getvalue()
+
+
 def test_identified_model_meets_the_kpi_goals_of_the_default(
     cli_fit: CliFit, tmp_path: Path
 ) -> None:
@@ -202,8 +221,11 @@ def test_identified_model_meets_the_kpi_goals_of_the_default(
         seed=0,
     )
     checks = {}
+    from fpj_control.temperature_mpc_node import model_file
+
+    table2 = str(model_file("", "paper"))  # the default is our slow-mode model: Table 2 here
     for name, domain, temperature_mpc in (
-        ("default", DOMAIN_DEFAULT, {}),
+        ("default", DOMAIN_DEFAULT, {"model_path": table2}),
         ("identified", DOMAIN_IDENTIFIED, {"model_path": str(cli_fit.model)}),
     ):
         options = GraphOptions(  # goals sized on the ideal plant (docs/sim.md)

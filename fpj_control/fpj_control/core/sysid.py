@@ -10,10 +10,17 @@ the sum of *squared* NRMSEs is a linear least-squares problem with a closed-form
 bounded scalar search over tau on that inner solution gives a start that is close to the global
 optimum without any initial guess; a bounded quasi-Newton polish then minimises the paper's
 summed (not squared) NRMSE itself.
+
+The model with the slow mode (fpj's extension, ``core/temperature_model.py``; not in the paper)
+is fitted by :func:`fit_two_mode_model` the same way: explicit Euler of both stores on the
+measured power, the slow store starting at the first measured temperature, the summed NRMSE
+minimised over c1..c4, tau, beta and tau_s from the eq. (7) fit (a bounded least-squares
+search on the squared NRMSEs from a few starts, then the same polish).
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -22,12 +29,16 @@ from numpy.typing import ArrayLike, NDArray
 from scipy import optimize
 
 from fpj_control.core.temperature_model import TemperatureModelParams
-from fpj_control.errors import ControlError
+from fpj_control.errors import ControlError, ModelParameterError
 
 FloatArray = NDArray[np.float64]
 
 #: search range of the time constant, s
 TAU_RANGE_S = (0.5, 200.0)
+#: search range of the fast time constant of the model with the slow mode, s
+FAST_TAU_RANGE_S = (0.05, 200.0)
+#: largest slow fraction beta the fit may return
+SLOW_FRACTION_MAX = 0.99
 
 
 class IdentificationError(ControlError):
@@ -89,6 +100,12 @@ def simulate_euler(
 
     T_F(k+1) = T_F(k) + (c1 P(k) + c2 v + c3 v² + c4 T_inf − T_F(k)) / tau · Δt(k).
 
+    With the slow mode (``params.slow_fraction > 0``) the slow store starts at
+    ``initial_temperature_c`` and both are stepped the same way::
+
+        T_s(k+1) = T_s(k) + (T_eq(k) − T_s(k)) / tau_s · Δt(k)
+        T_F(k+1) = T_F(k) + ((1 − beta) T_eq(k) + beta T_s(k) − T_F(k)) / tau · Δt(k)
+
     Returns:
         T_model at every sample time, °C (the first equals ``initial_temperature_c``).
     """
@@ -96,6 +113,11 @@ def simulate_euler(
     p = np.asarray(power_w, dtype=float)
     gains, offsets = _euler_recursion(params.tau_s, t)
     drive = params.c1_c_per_w * p[:-1] + _feed_term(params, feed_rate_mm_min, ambient_c)
+    if params.has_slow_mode:
+        beta = params.slow_fraction
+        gains_s, offsets_s = _euler_recursion(params.slow_time_constant_s, t)
+        slow = _run_recursion(gains_s, offsets_s * drive, initial_temperature_c)
+        drive = (1.0 - beta) * drive + beta * slow[:-1]
     return _run_recursion(gains, offsets * drive, initial_temperature_c)
 
 
@@ -134,18 +156,7 @@ def fit_temperature_model(
         IdentificationError: fewer than three feed rates (c2, c3, c4 not separable), a set
             without temperature excitation, or no admissible optimum.
     """
-    if not sets:
-        msg = "no identification sets given"
-        raise IdentificationError(msg)
-    feed_rates = {round(s.feed_rate_mm_min, 6) for s in sets}
-    if len(feed_rates) < 3:
-        msg = (
-            f"sets at {len(feed_rates)} feed rate(s) only: c2, c3 and c4 of eq. (7) need at "
-            "least three different feed rates"
-        )
-        raise IdentificationError(msg)
-    for s in sets:
-        nrmse(s.temperature_c, s.temperature_c)  # raises for a set without excitation
+    _check_sets(sets)
     tau_start = optimize.minimize_scalar(
         lambda log_tau: _inner_least_squares(sets, float(np.exp(log_tau)))[1],
         bounds=tuple(np.log(tau_range_s)),
@@ -169,7 +180,75 @@ def fit_temperature_model(
         options={"ftol": 1e-14, "gtol": 1e-10, "maxiter": 500},
     )
     x = polished.x * scale if polished.fun <= _summed_nrmse(sets, x0) else x0
-    params = _params(x)
+    return _fit_result(sets, _params(x))
+
+
+def fit_two_mode_model(
+    sets: Sequence[IdentificationSet], *, eq7: FitResult | None = None
+) -> FitResult:
+    """Fit eq. (7) with the slow mode (c1..c4, tau, beta, tau_s) by the summed NRMSE, eq. (13).
+
+    Starts from the eq. (7) fit (``eq7``, else :func:`fit_temperature_model` of the sets) and
+    a few splits of its time constant into a fast and a slow one; a bounded least-squares
+    search on the squared NRMSEs from each, then an L-BFGS-B polish of the summed NRMSE from
+    the best. The result is never worse than the eq. (7) fit (``beta = 0`` is in the search
+    space; the eq. (7) fit is returned when nothing beats it).
+
+    Raises:
+        IdentificationError: as :func:`fit_temperature_model`.
+    """
+    _check_sets(sets)
+    base = eq7 if eq7 is not None else fit_temperature_model(sets)
+    p = base.params
+    c = [p.c1_c_per_w, p.c2_c_min_per_mm, p.c3_c_min2_per_mm2, p.c4]
+    lower = np.array([1e-9, -np.inf, -np.inf, 1e-9, FAST_TAU_RANGE_S[0], 0.0, TAU_RANGE_S[0]])
+    upper = np.array(
+        [np.inf, np.inf, np.inf, np.inf, FAST_TAU_RANGE_S[1], SLOW_FRACTION_MAX, TAU_RANGE_S[1]]
+    )
+    scale = np.abs(np.array([*c, 1.0, 0.1, 10.0]))
+    scale[scale == 0.0] = 1.0
+    best_x, best_cost = None, math.inf
+    for fast_share, beta in ((0.1, 0.8), (0.3, 0.5), (0.05, 0.9)):
+        x0 = np.array([*c, fast_share * p.tau_s, beta, 2.0 * p.tau_s])
+        x0 = np.clip(x0, lower, upper)
+        sol = optimize.least_squares(
+            lambda z: _two_mode_residuals(sets, z), x0, bounds=(lower, upper), x_scale=scale
+        )
+        cost = _summed_nrmse_two_mode(sets, sol.x)
+        if cost < best_cost:
+            best_x, best_cost = sol.x, cost
+    assert best_x is not None
+    polished = optimize.minimize(
+        lambda z: _summed_nrmse_two_mode(sets, z * scale),
+        best_x / scale,
+        method="L-BFGS-B",
+        bounds=list(zip(lower / scale, upper / scale, strict=True)),
+        options={"ftol": 1e-14, "gtol": 1e-10, "maxiter": 500},
+    )
+    if polished.fun < best_cost:
+        best_x, best_cost = polished.x * scale, float(polished.fun)
+    if not best_cost < base.summed_nrmse:
+        return base
+    return _fit_result(sets, _two_mode_params(best_x))
+
+
+def _check_sets(sets: Sequence[IdentificationSet]) -> None:
+    """Three feed rates at least, and temperature excitation in every set."""
+    if not sets:
+        msg = "no identification sets given"
+        raise IdentificationError(msg)
+    feed_rates = {round(s.feed_rate_mm_min, 6) for s in sets}
+    if len(feed_rates) < 3:
+        msg = (
+            f"sets at {len(feed_rates)} feed rate(s) only: c2, c3 and c4 of eq. (7) need at "
+            "least three different feed rates"
+        )
+        raise IdentificationError(msg)
+    for s in sets:
+        nrmse(s.temperature_c, s.temperature_c)  # raises for a set without excitation
+
+
+def _fit_result(sets: Sequence[IdentificationSet], params: TemperatureModelParams) -> FitResult:
     errors = tuple(nrmse(s.temperature_c, _simulate_set(params, s)) for s in sets)
     return FitResult(
         params=params,
@@ -190,6 +269,46 @@ def _params(x: ArrayLike) -> TemperatureModelParams:
         tau_s=tau,
         source="fit by fpj_control.core.sysid (summed NRMSE, eq. 13)",
     )
+
+
+def _two_mode_params(x: ArrayLike) -> TemperatureModelParams:
+    c1, c2, c3, c4, tau, beta, tau_s = (float(v) for v in np.asarray(x, dtype=float))
+    return TemperatureModelParams(
+        c1_c_per_w=c1,
+        c2_c_min_per_mm=c2,
+        c3_c_min2_per_mm2=c3,
+        c4=c4,
+        tau_s=tau,
+        slow_fraction=beta,
+        slow_time_constant_s=tau_s,
+        source="fit by fpj_control.core.sysid with the slow mode (summed NRMSE, eq. 13)",
+    )
+
+
+def _two_mode_residuals(sets: Sequence[IdentificationSet], x: ArrayLike) -> FloatArray:
+    """Per-set normalised residuals (their squared sum is Σ NRMSE²)."""
+    params = _two_mode_params(x)
+    parts = []
+    for s in sets:
+        model = _simulate_set(params, s)
+        spread = float(np.linalg.norm(s.temperature_c - s.temperature_c.mean()))
+        parts.append((model - s.temperature_c) / spread)
+    out = np.concatenate(parts)
+    return np.where(np.isfinite(out), out, 1e6)
+
+
+def _summed_nrmse_two_mode(sets: Sequence[IdentificationSet], x: ArrayLike) -> float:
+    try:
+        params = _two_mode_params(x)
+    except ModelParameterError:
+        return float("inf")
+    total = 0.0
+    for s in sets:
+        model = _simulate_set(params, s)
+        if not np.all(np.isfinite(model)):
+            return float("inf")
+        total += nrmse(s.temperature_c, model)
+    return total
 
 
 def _feed_term(params: TemperatureModelParams, v: float, ambient_c: float) -> float:

@@ -5,7 +5,8 @@ machine (force-controlled at F_set = 1750 N, open-loop speed steps during the fe
 a bag of each; ``fpj-sysid fit BAG... -o MODEL.yaml`` fits c1..c4 and tau to bags (from the
 simulator or from a real machine with the same topics), prints the Table 2 and Table 3 forms,
 plots measured vs model temperature per set (Fig. 5c form) and writes the YAML file the
-temperature MPC loads (its ``model_path`` parameter). See docs/sysid.md.
+temperature MPC loads (its ``model_path`` parameter). ``--slow-mode`` fits eq. (7) with the
+slow mode of fpj's own profile instead (``fit_two_mode_model``). See docs/sysid.md.
 """
 
 from __future__ import annotations
@@ -29,6 +30,7 @@ from fpj_control.core.sysid import (
     IdentificationError,
     IdentificationSet,
     fit_temperature_model,
+    fit_two_mode_model,
     simulate_euler,
 )
 from fpj_control.core.temperature_model import (
@@ -204,10 +206,11 @@ def model_params(fit: FitResult, *, material: str, bags: int) -> TemperatureMode
         for name, kappa in zip(fit.set_names, fit.kappa_fit_percent, strict=True)
     }
     metrics["summed_nrmse"] = fit.summed_nrmse
+    what = "eq. (7) with the slow mode" if fit.params.has_slow_mode else "eq. (7)"
     return dataclasses.replace(
         fit.params,
         material=material,
-        source=f"fpj-sysid fit of {bags} bags (summed NRMSE, eq. 13)",
+        source=f"fpj-sysid fit of {what} to {bags} bags (summed NRMSE, eq. 13)",
         fit=metrics,
     )
 
@@ -244,11 +247,17 @@ def plot_fit(fit: FitResult, sets: Sequence[IdentificationSet], png: Path) -> No
 def format_fit(fit: FitResult) -> str:
     """Table 2 (parameters) and Table 3 (κ_fit per set) forms as text."""
     p = fit.params
+    slow = (
+        (f"slow mode   beta {p.slow_fraction:.4f}   tau_s {p.slow_time_constant_s:.3f} s",)
+        if p.has_slow_mode
+        else ()
+    )
     return "\n".join(
         (
             "parameter   c1 °C/W   c2 °C·min/mm   c3 °C·min²/mm²   c4 -    tau s",
             f"value       {p.c1_c_per_w:7.4f}   {p.c2_c_min_per_mm:12.4f}   "
             f"{p.c3_c_min2_per_mm2:14.4e}   {p.c4:6.3f}  {p.tau_s:6.3f}",
+            *slow,
             "set       " + "  ".join(f"{n:>6}" for n in fit.set_names),
             "κ_fit %   " + "  ".join(f"{k:6.2f}" for k in fit.kappa_fit_percent),
             f"summed NRMSE (eq. 13): {fit.summed_nrmse:.4f}",
@@ -365,6 +374,11 @@ def build_parser() -> argparse.ArgumentParser:
     fit.add_argument("-o", "--output", type=Path, required=True, help="model YAML to write")
     fit.add_argument("--plot", type=Path, default=None, help="Fig. 5c style PNG")
     for p in (run, fit):
+        p.add_argument(
+            "--slow-mode",
+            action="store_true",
+            help="fit eq. (7) with the slow mode (fpj's profile; docs/sysid.md)",
+        )
         p.add_argument("--run-in", type=float, default=60.0, help="excluded seam start, mm")
         p.add_argument("--run-out", type=float, default=10.0, help="excluded seam end, mm")
     return parser
@@ -398,6 +412,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             bags, output, plot = args.bags, args.output, args.plot
         sets, material = load_sets(bags, window)
         fit = fit_temperature_model(sets)
+        if args.slow_mode:
+            print(format_fit(fit))
+            print("with the slow mode:")
+            fit = fit_two_mode_model(sets, eq7=fit)
         print(format_fit(fit))
         save_temperature_model(output, model_params(fit, material=material, bags=len(sets)))
         print(f"fpj-sysid: model written to {output}")
