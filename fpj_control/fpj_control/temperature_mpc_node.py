@@ -29,7 +29,7 @@ from fpj_common.params import ParamSpec
 from fpj_control.core.controller_common import ControllerStepResult
 from fpj_control.core.filters import SampleBlock
 from fpj_control.core.machine_limits import check_temperature_limits
-from fpj_control.core.profiles import temperature_config
+from fpj_control.core.profiles import DEFAULT_PROFILE, temperature_config
 from fpj_control.core.temperature_controller import (
     TemperatureController,
     TemperatureControllerConfig,
@@ -38,6 +38,7 @@ from fpj_control.core.temperature_model import (
     TemperatureModelParams,
     default_model_path,
     load_temperature_model,
+    model_filename,
 )
 from fpj_control.errors import ControllerConfigError
 from fpj_control.mpc_node import (
@@ -57,7 +58,12 @@ def params(machine: MachineProfile) -> tuple[ParamSpec, ...]:
     speed_max, accel_max = machine.spindle_speed_max_rpm, machine.spindle_acceleration_max_rpm_s
     return (
         PROFILE_PARAM,
-        ParamSpec("model_path", "", "temperature model YAML ('' = the package's pehd_6082 file)"),
+        ParamSpec(
+            "model_path",
+            "",
+            "temperature model YAML ('' = the package's pehd_6082 file of the profile: "
+            "with the slow mode for fpj, Table 2 for paper)",
+        ),
         ParamSpec(
             "material", "pehd_6082", "material combination until a WeldStatus names the job's"
         ),
@@ -87,6 +93,19 @@ def params(machine: MachineProfile) -> tuple[ParamSpec, ...]:
             max=50.0,
         ),
         ParamSpec(
+            "reference_time_constant_s",
+            NAN,
+            "approach from a cold start along a first-order reference, s (0 = step; "
+            "NaN = 1 s with a slow-mode model, 0 with eq. (7))",
+        ),
+        ParamSpec(
+            "approach_band_c",
+            2.0,
+            "the approach ends once T_F is this close to the reference, K",
+            min=0.0,
+            max=100.0,
+        ),
+        ParamSpec(
             "detect_frozen_sensors",
             True,
             "samples repeating one value beyond the stale limit: hold",
@@ -97,9 +116,15 @@ def params(machine: MachineProfile) -> tuple[ParamSpec, ...]:
     )
 
 
-def model_file(path: str) -> Path:
-    """``path``, or ('') the installed share config, else the source-tree one."""
-    return share_config_file(path, "temperature_model_pehd_6082.yaml", default_model_path())
+def model_file(path: str, profile: str = DEFAULT_PROFILE) -> Path:
+    """``path``, or ('') the profile's installed share config, else the source-tree one.
+
+    The ``fpj`` profile's default is the model with the slow mode identified on the simulated
+    machine (docs/sysid.md), the ``paper`` profile's Table 2 (eq. (7)).
+    """
+    slow = profile == "fpj"
+    name = model_filename(slow_mode=slow)
+    return share_config_file(path, name, default_model_path(slow_mode=slow))
 
 
 def load_model(values: dict[str, Any]) -> TemperatureModelParams:
@@ -108,7 +133,8 @@ def load_model(values: dict[str, Any]) -> TemperatureModelParams:
     Raises:
         ControlError: the file cannot be read or a value is invalid (a ``ValueError``).
     """
-    model = load_temperature_model(model_file(values["model_path"]))
+    profile = values.get(PROFILE_PARAM.name, DEFAULT_PROFILE)
+    model = load_temperature_model(model_file(values["model_path"], profile))
     overrides = {k: values[k] for k in ("tau_s", "c1_c_per_w") if not math.isnan(values[k])}
     return dataclasses.replace(model, **overrides)
 

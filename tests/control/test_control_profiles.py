@@ -40,6 +40,7 @@ FORCE_MODEL = load_force_model(default_force_model_path())
 #: noise only in the disturbance and noise models; A(M) every interval)
 EXPECTED_PAPER_TEMPERATURE = {
     "step_s": 0.1,
+    "reference_time_constant_s": 0.0,
     "prediction_horizon": 80,
     "control_horizon": 20,
     "acceleration_limit_rpm_s": 500.0,

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import pytest
 
@@ -95,7 +96,14 @@ def test_node_closed_loop_fallbacks_and_setpoints(
         spin(executor, lambda: False, timeout_s=0.003, step_s=0.001)
         pub["clock"].publish(Clock(clock=_stamp(Time, t)))
         spin(executor, lambda: False, timeout_s=0.004, step_s=0.001)
-    spin(executor, lambda: len(acks) >= 70, timeout_s=5.0)
+    last_s = round(7.0 / TICK) * TICK
+
+    def last_step_in() -> bool:  # the last step's diagnostics and ack have both arrived
+        return any(math.isclose(_seconds(m.header.stamp), last_s) for m in acks) and any(
+            math.isclose(_seconds(m.header.stamp), last_s) for m in diags
+        )
+
+    assert spin(executor, last_step_in, timeout_s=5.0)
 
     by_time = {_seconds(d.header.stamp): d for d in diags}
     cmd_by_time = {_seconds(c.header.stamp): c for c in cmds}
@@ -186,10 +194,16 @@ def test_default_model_is_the_installed_share_config() -> None:
     from fpj_control.core.temperature_model import TABLE2_PEHD_6082, load_temperature_model
     from fpj_control.temperature_mpc_node import model_file
 
-    path = model_file("")
+    path = model_file("", "paper")
     assert path.is_file() and path.name == "temperature_model_pehd_6082.yaml"
     assert "share" in path.parts  # the colcon install, not the source tree
     assert load_temperature_model(path).tau_s == TABLE2_PEHD_6082.tau_s
+    # our profile's default: eq. (7) with the slow mode, identified on the simulated machine
+    ours = model_file("")
+    assert ours == model_file("", "fpj") and "share" in ours.parts
+    assert ours.name == "temperature_model_pehd_6082_slow_mode.yaml"
+    assert load_temperature_model(ours).has_slow_mode
+    assert model_file("/x/y.yaml", "paper") == Path("/x/y.yaml")
 
 
 def test_topic_setpoint_is_clamped_to_the_weld_materials_range(

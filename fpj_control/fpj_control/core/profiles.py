@@ -75,6 +75,9 @@ PAPER_TEMPERATURE: tuple[ProfileSetting, ...] = (
     ),
     ProfileSetting("target_calculation", False, "paper: the reference is T_set"),
     ProfileSetting(
+        "reference_time_constant_s", 0.0, "paper: the reference is T_set (no approach filter)"
+    ),
+    ProfileSetting(
         "disturbance_model",
         "output",
         f"{_TOOLBOX}: integrated white noise on the measured output T_F (n: weight 0, none)",
@@ -120,6 +123,9 @@ PAPER_TEMPERATURE: tuple[ProfileSetting, ...] = (
 PAPER_TEMPERATURE_INACTIVE = (
     "model",
     "profile",
+    "slow_process_noise_c",  # the paper profile refuses a model with the slow mode
+    "initial_slow_std_c",
+    "approach_band_c",  # no approach filter (reference_time_constant_s 0)
     "overshoot_limit_c",
     "unreachable_margin_c",
     "soft_weight_linear",
@@ -244,7 +250,7 @@ def temperature_config(
             :data:`PAPER_TEMPERATURE`; of ``values`` only :data:`PAPER_TEMPERATURE_CALLER_FIELDS`
             are used, every tuning value is ignored).
         model: the controller's eq. (7) model (the paper profile uses its dead time of
-            section 5, 0.128 s).
+            section 5, 0.128 s, and refuses a model with the slow mode).
         **values: config fields.
 
     Raises:
@@ -252,6 +258,12 @@ def temperature_config(
     """
     if check_profile(profile) == "fpj":
         return TemperatureControllerConfig(model=model, profile="fpj", **values)
+    if model.has_slow_mode:
+        msg = (
+            "the paper profile's model is eq. (7): this model has the slow mode "
+            f"(slow_fraction {model.slow_fraction:g}); give it an eq. (7) model file"
+        )
+        raise ControllerConfigError(msg)
     return TemperatureControllerConfig(
         model=dataclasses.replace(model, dead_time_s=PAPER_DEAD_TIME_S),
         profile="paper",

@@ -51,6 +51,7 @@ from fpj_control.core.temperature_model import (
     TemperatureModelParams,
     delay_steps,
     discretize,
+    n_states,
     state_patterns,
     steady_state_temperature_c,
 )
@@ -96,6 +97,10 @@ class TemperatureControllerConfig:
         speed_noise_rpm: std of the speed measurement.
         temperature_noise_c: std of the filtered temperature measurement.
         temperature_process_noise_c: std of the temperature model error per step.
+        slow_process_noise_c: std of the slow store's model error per step (a model with the
+            slow mode only), K.
+        initial_slow_std_c: std of the slow store at the start (it starts at the measured
+            T_F), K.
         disturbance_process_noise_c: std of the disturbance random walk per step.
         initial_disturbance_std_c: std of the disturbance at the start.
         eps_abs, eps_rel, max_iter, polish, check_termination, osqp_scaling: settings of the
@@ -125,6 +130,13 @@ class TemperatureControllerConfig:
             ``u_max`` reaches; their slack costs ``speed_soft_weight`` per (1/min)^2.
         speed_soft_weight: the toolbox's ``Weights.ECR``, per (1/min)^2 of slack.
         speed_process_noise_rpm: std of the speed model error per step, 1/min (>= 0).
+        reference_time_constant_s: ``tau_r`` of the approach from a cold start: the reference
+            of stage ``j`` is ``T_ref + (T_F - T_ref) e^{-j dt / tau_r}`` from the estimated
+            ``T_F`` until ``T_F`` first comes within ``approach_band_c`` of ``T_ref``, then the
+            set-point itself (0 = the set-point from the start), s (>= 0); NaN = by the model:
+            :data:`SLOW_MODE_APPROACH_S` with the slow mode, 0 with eq. (7)
+            (:attr:`approach_time_constant_s`).
+        approach_band_c: where the approach ends, K.
         measurement_delay_s: delay of the measured T_F behind the model's, added to the
             model's dead time in the prediction (the thermocouple sits in the tool behind the
             face and the TMS filters: a lag the first-order eq. (7) does not have), s (>= 0).
@@ -156,6 +168,8 @@ class TemperatureControllerConfig:
     speed_noise_rpm: float = 1.0
     temperature_noise_c: float = 0.5
     temperature_process_noise_c: float = 2.0
+    slow_process_noise_c: float = 0.05
+    initial_slow_std_c: float = 10.0
     disturbance_process_noise_c: float = 5.0
     initial_disturbance_std_c: float = 10.0
     eps_abs: float = 1.0e-4
@@ -176,6 +190,8 @@ class TemperatureControllerConfig:
     speed_soft_weight: float = 1.0e5
     speed_process_noise_rpm: float = 0.1
     measurement_delay_s: float = 0.0
+    reference_time_constant_s: float = math.nan
+    approach_band_c: float = 2.0
     _mpc: MpcConfig = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -196,22 +212,31 @@ class TemperatureControllerConfig:
             "temperature_noise_c",
             "disturbance_process_noise_c",
             "initial_disturbance_std_c",
+            "initial_slow_std_c",
             "speed_soft_weight",
         )
         require_positive(self, positive, error=error)
         non_negative = (
             "torque_quantum_nm",
             "temperature_process_noise_c",
+            "slow_process_noise_c",
             "speed_process_noise_rpm",
             "measurement_delay_s",
+            "approach_band_c",
         )
         require_non_negative(self, non_negative, error=error)
+        tau_r = self.reference_time_constant_s
+        if not (math.isnan(tau_r) or tau_r >= 0.0):
+            msg = f"reference_time_constant_s must be >= 0 or NaN (by the model), got {tau_r}"
+            raise error(msg)
         _require_profile_choices(self)
         require_horizons(self.prediction_horizon, self.control_horizon, error=error)
         require_ordered(self, "speed_min_rpm", "speed_max_rpm", what="speed", error=error)
-        n_delay, _ = delay_steps(self.prediction_model.dead_time_s, self.step_s)
-        a_pat, b_pat = state_patterns(n_delay)
-        n_x = 2 + n_delay
+        model = self.prediction_model
+        n_delay, _ = delay_steps(model.dead_time_s, self.step_s)
+        a_pat, b_pat = state_patterns(n_delay, slow_mode=model.has_slow_mode)
+        n_x = n_states(model, n_delay)
+        slow_scale = [100.0] if model.has_slow_mode else []
         c = np.zeros((2, n_x))
         c[0, 0] = 1.0
         c[1, 1] = 1.0
@@ -229,7 +254,9 @@ class TemperatureControllerConfig:
             input_max=self.acceleration_limit_rpm_s,
             **_output_bounds(self),
             safe_input=0.0,
-            state_scale=[SPEED_SCALE_RPM, 100.0] + [self.acceleration_limit_rpm_s] * n_delay,
+            state_scale=[SPEED_SCALE_RPM, 100.0]
+            + [self.acceleration_limit_rpm_s] * n_delay
+            + slow_scale,
             input_scale=self.acceleration_limit_rpm_s,
             output_scale=[SPEED_SCALE_RPM, 100.0],
             eps_abs=self.eps_abs,
@@ -245,6 +272,18 @@ class TemperatureControllerConfig:
         object.__setattr__(self, "_mpc", mpc)
 
     @property
+    def approach_time_constant_s(self) -> float:
+        """``tau_r`` of the approach in use (``reference_time_constant_s`` resolved), s.
+
+        The model with the slow mode brakes the heat-up from a cold start too late (it was
+        identified on the steady seam, where its fast store answers a speed change within a
+        second), so its default approaches along ``tau_r`` = 1 s; eq. (7) needs no approach.
+        """
+        if math.isnan(self.reference_time_constant_s):
+            return SLOW_MODE_APPROACH_S if self.prediction_model.has_slow_mode else 0.0
+        return self.reference_time_constant_s
+
+    @property
     def mpc_config(self) -> MpcConfig:
         """The configuration of the underlying MPC."""
         return self._mpc
@@ -257,6 +296,9 @@ class TemperatureControllerConfig:
         dead_time = self.model.dead_time_s + self.measurement_delay_s
         return dataclasses.replace(self.model, dead_time_s=dead_time)
 
+
+#: the approach time constant of a model with the slow mode (docs/control.md), s
+SLOW_MODE_APPROACH_S = 1.0
 
 # --- controller profile options (core/profiles.py, docs/control.md) ---
 #: the speed's scale in the QP, 1/min (the slack of a soft speed bound is in these units)
@@ -349,7 +391,8 @@ class TemperatureController:
         cfg = self.config
         self._mpc = LtvMpc(cfg.mpc_config)
         self._n_delay, _ = delay_steps(cfg.prediction_model.dead_time_s, cfg.step_s)
-        self._n_x = 2 + self._n_delay
+        self._n_x = n_states(cfg.prediction_model, self._n_delay)
+        self._slow = cfg.prediction_model.has_slow_mode
         self._temperature = SampleBuffer(max(1.0, 4 * cfg.stale_after_s))
         self._torque = SampleBuffer(max(cfg.max_torque_window_s, 4 * cfg.stale_after_s))
         self._kf: KalmanFilter | None = None
@@ -358,6 +401,7 @@ class TemperatureController:
         self._model_cache = LastValueCache()
         self._last_u = 0.0
         self._last_torque = math.nan
+        self._approached = False
 
     @property
     def mpc(self) -> LtvMpc:
@@ -389,6 +433,7 @@ class TemperatureController:
         self._kf = None
         self._last_model = None
         self._last_u = 0.0
+        self._approached = False
         self._mpc.reset()
 
     def observe(
@@ -475,6 +520,8 @@ class TemperatureController:
         q = np.zeros(n_x + 1)
         q[0] = cfg.speed_process_noise_rpm**2
         q[1] = cfg.temperature_process_noise_c**2
+        if self._slow:
+            q[n_x - 1] = cfg.slow_process_noise_c**2
         q[n_x] = cfg.disturbance_process_noise_c**2
         return f, drive, np.diag(q)
 
@@ -496,6 +543,9 @@ class TemperatureController:
             p0 = np.zeros((n_x + 1, n_x + 1))
             p0[0, 0] = cfg.speed_noise_rpm**2
             p0[1, 1] = cfg.temperature_noise_c**2
+            if self._slow:  # the slow store starts at the measured T_F
+                x0[n_x - 1] = y[1]
+                p0[n_x - 1, n_x - 1] = cfg.initial_slow_std_c**2
             p0[n_x, n_x] = cfg.initial_disturbance_std_c**2
             self._kf = KalmanFilter(x0, p0)
             return
@@ -620,7 +670,10 @@ class TemperatureController:
             reference = self._reachable_setpoint(setpoint_c, torque_nm, feed_rate_mm_min, d, t_max)
         else:
             reference = min(reference, t_max)
-        data: dict[str, Any] = {"reference": [0.0, reference - offset], "affine": affine}
+        data: dict[str, Any] = {
+            "reference": self._reference_trajectory(reference, float(x_hat[1]), offset),
+            "affine": affine,
+        }
         if not cfg.soft_speed_bounds:
             data["output_min"], data["output_max"] = self._reachable_speed_bounds(float(x_hat[0]))
         if cfg.soft_temperature_bounds:
@@ -631,6 +684,28 @@ class TemperatureController:
         elif math.isfinite(tool_temperature_limit_c):
             data["soft_output_max"] = [np.inf, t_max - offset]
         return data
+
+    def _reference_trajectory(
+        self, reference_c: float, temperature_c: float, offset_c: float
+    ) -> list[float] | FloatArray:
+        """The reference ``[0, r_j]``: the set-point, or the approach from a cold start.
+
+        With ``reference_time_constant_s > 0``, until the estimated ``T_F`` first comes within
+        ``approach_band_c`` of the reference: a first-order approach to it from ``T_F``,
+        ``r_j = T_ref + (T_F - T_ref) e^{-j dt / tau_r}`` per stage ``j``. ``offset_c`` (the
+        output disturbance) is subtracted from the T_F reference.
+        """
+        cfg = self.config
+        if abs(temperature_c - reference_c) <= cfg.approach_band_c:
+            self._approached = True
+        tau_r = cfg.approach_time_constant_s
+        if tau_r <= 0.0 or self._approached:
+            return [0.0, reference_c - offset_c]
+        stages = np.arange(1, cfg.prediction_horizon + 1) * cfg.step_s
+        decay = np.exp(-stages / tau_r)
+        out = np.zeros((cfg.prediction_horizon, 2))
+        out[:, 1] = reference_c + (temperature_c - reference_c) * decay - offset_c
+        return out
 
     def _reachable_setpoint(
         self,
