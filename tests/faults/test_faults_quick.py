@@ -105,9 +105,17 @@ def test_command_violations_checks_limits_rate_and_applied_state() -> None:
 @pytest.mark.parametrize("name", QUICK)
 def test_fault_case(name: str, tmp_path: Path) -> None:
     # the cases' KPI goals were sized on the ideal plant (eq. (7)); on the physical plant our
-    # profile misses the temperature goal (docs/sim.md): select the ideal plant explicitly
+    # profile misses the temperature goal (docs/sim.md): select the ideal plant explicitly,
+    # and the controller's model of it, Table 2 (our default model, with the slow mode, was
+    # identified on the physical plant)
+    from fpj_control.temperature_mpc_node import model_file
+
     case = get_case(name)
-    case = dataclasses.replace(case, machine=(*case.machine, ("plant_model", "ideal")))
+    case = dataclasses.replace(
+        case,
+        machine=(*case.machine, ("plant_model", "ideal")),
+        temperature_mpc=(*case.temperature_mpc, ("model_path", str(model_file("", "paper")))),
+    )
     result = run_case(case, tmp_path, domain_id=_domain(), seam_length_mm=SEAM_MM)
     assert result.outside_limits == 0, result.details
     assert result.lost == 0, result.details

@@ -135,6 +135,7 @@ class FaultCase:
         job: fields of the weld job that differ from the default.
         recorder: ``inprocess`` or ``process`` (``weld_recorder`` executable, for SIGKILL).
         machine: extra machine parameters.
+        temperature_mpc: parameters of the temperature MPC node (e.g. its ``model_path``).
         clock_mode: ``lockstep`` or ``realtime``.
         quick: part of the quick tier (``--quick``, CI).
     """
@@ -148,6 +149,7 @@ class FaultCase:
     job: Params = ()
     recorder: str = "inprocess"
     machine: Params = ()
+    temperature_mpc: Params = ()
     clock_mode: str = "lockstep"
     quick: bool = False
 

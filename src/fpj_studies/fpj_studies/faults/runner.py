@@ -77,6 +77,7 @@ class CaseRunner:
             output_dir=self.output_dir / "bags",
             clock_mode=self.case.clock_mode,
             machine={"faults": self.case.faults, **dict(self.case.machine)},
+            temperature_mpc=dict(self.case.temperature_mpc),
             domain_id=self.domain_id,
             weld_timeout_s=300.0,
             controller_profile=self.controller_profile,
