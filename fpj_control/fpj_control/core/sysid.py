@@ -214,12 +214,12 @@ def fit_two_mode_model(
         sol = optimize.least_squares(
             lambda z: _two_mode_residuals(sets, z), x0, bounds=(lower, upper), x_scale=scale
         )
-        cost = _summed_nrmse_two_mode(sets, sol.x)
+        cost = _summed_nrmse(sets, sol.x)
         if cost < best_cost:
             best_x, best_cost = sol.x, cost
     assert best_x is not None
     polished = optimize.minimize(
-        lambda z: _summed_nrmse_two_mode(sets, z * scale),
+        lambda z: _summed_nrmse(sets, z * scale),
         best_x / scale,
         method="L-BFGS-B",
         bounds=list(zip(lower / scale, upper / scale, strict=True)),
@@ -229,7 +229,7 @@ def fit_two_mode_model(
         best_x, best_cost = polished.x * scale, float(polished.fun)
     if not best_cost < base.summed_nrmse:
         return base
-    return _fit_result(sets, _two_mode_params(best_x))
+    return _fit_result(sets, _params(best_x))
 
 
 def _check_sets(sets: Sequence[IdentificationSet]) -> None:
@@ -260,34 +260,25 @@ def _fit_result(sets: Sequence[IdentificationSet], params: TemperatureModelParam
 
 
 def _params(x: ArrayLike) -> TemperatureModelParams:
-    c1, c2, c3, c4, tau = (float(v) for v in np.asarray(x, dtype=float))
+    """(c1, c2, c3, c4, tau) of eq. (7), or with (beta, tau_s) of the slow mode appended."""
+    values = [float(v) for v in np.asarray(x, dtype=float)]
+    beta, tau_s = (values[5], values[6]) if len(values) == 7 else (0.0, 0.0)
+    what = " with the slow mode" if len(values) == 7 else ""
     return TemperatureModelParams(
-        c1_c_per_w=c1,
-        c2_c_min_per_mm=c2,
-        c3_c_min2_per_mm2=c3,
-        c4=c4,
-        tau_s=tau,
-        source="fit by fpj_control.core.sysid (summed NRMSE, eq. 13)",
-    )
-
-
-def _two_mode_params(x: ArrayLike) -> TemperatureModelParams:
-    c1, c2, c3, c4, tau, beta, tau_s = (float(v) for v in np.asarray(x, dtype=float))
-    return TemperatureModelParams(
-        c1_c_per_w=c1,
-        c2_c_min_per_mm=c2,
-        c3_c_min2_per_mm2=c3,
-        c4=c4,
-        tau_s=tau,
+        c1_c_per_w=values[0],
+        c2_c_min_per_mm=values[1],
+        c3_c_min2_per_mm2=values[2],
+        c4=values[3],
+        tau_s=values[4],
         slow_fraction=beta,
         slow_time_constant_s=tau_s,
-        source="fit by fpj_control.core.sysid with the slow mode (summed NRMSE, eq. 13)",
+        source=f"fit by fpj_control.core.sysid{what} (summed NRMSE, eq. 13)",
     )
 
 
 def _two_mode_residuals(sets: Sequence[IdentificationSet], x: ArrayLike) -> FloatArray:
     """Per-set normalised residuals (their squared sum is Σ NRMSE²)."""
-    params = _two_mode_params(x)
+    params = _params(x)
     parts = []
     for s in sets:
         model = _simulate_set(params, s)
@@ -295,20 +286,6 @@ def _two_mode_residuals(sets: Sequence[IdentificationSet], x: ArrayLike) -> Floa
         parts.append((model - s.temperature_c) / spread)
     out = np.concatenate(parts)
     return np.where(np.isfinite(out), out, 1e6)
-
-
-def _summed_nrmse_two_mode(sets: Sequence[IdentificationSet], x: ArrayLike) -> float:
-    try:
-        params = _two_mode_params(x)
-    except ModelParameterError:
-        return float("inf")
-    total = 0.0
-    for s in sets:
-        model = _simulate_set(params, s)
-        if not np.all(np.isfinite(model)):
-            return float("inf")
-        total += nrmse(s.temperature_c, model)
-    return total
 
 
 def _feed_term(params: TemperatureModelParams, v: float, ambient_c: float) -> float:
@@ -347,8 +324,10 @@ def _simulate_set(params: TemperatureModelParams, s: IdentificationSet) -> Float
 
 
 def _summed_nrmse(sets: Sequence[IdentificationSet], x: ArrayLike) -> float:
-    params = _params(x)
-    if params.tau_s <= 0.0:
+    """Eq. (13) summed over the sets for the parameters ``x`` of :func:`_params` (inf: invalid)."""
+    try:
+        params = _params(x)
+    except ModelParameterError:
         return float("inf")
     total = 0.0
     for s in sets:
