@@ -197,8 +197,19 @@ def test_two_mode_fit_recovers_the_slow_mode() -> None:
 
 
 @pytest.mark.slow
-def test_two_mode_fit_of_eq7_data_is_no_worse_than_eq7() -> None:
+def test_two_mode_fit_of_eq7_data_invents_no_slow_mode() -> None:
+    """On data of eq. (7) itself (1 K noise) the slow-mode fit is eq. (7) in disguise."""
     sets = [_synthetic_set(k, row, noise_c=1.0) for k, row in enumerate(TABLE1)]
     eq7 = fit_temperature_model(sets)
     fit = fit_two_mode_model(sets, eq7=eq7)
-    assert fit.summed_nrmse <= eq7.summed_nrmse
+    p = fit.params
+    # no spurious gain from fitting the noise: under 1 % of eq. (7)'s summed NRMSE
+    assert eq7.summed_nrmse - fit.summed_nrmse < 0.01 * eq7.summed_nrmse
+    # the mean delay from power to T_F (tau + beta tau_s for the two stores) is eq. (7)'s tau
+    assert p.tau_s + p.slow_fraction * p.slow_time_constant_s == pytest.approx(
+        TABLE2_PEHD_6082.tau_s, rel=0.03
+    )
+    for s in sets:  # and it predicts what eq. (7) predicts
+        ours = simulate_euler(p, s.time_s, s.power_w, s.feed_rate_mm_min, s.temperature_c[0])
+        ref = simulate_euler(eq7.params, s.time_s, s.power_w, s.feed_rate_mm_min, ours[0])
+        assert np.max(np.abs(ours - ref)) < 0.5
