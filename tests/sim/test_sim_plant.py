@@ -97,6 +97,51 @@ def test_seam_profile_unit_variance_and_correlation_length() -> None:
     assert corr == pytest.approx(math.exp(-1.0), abs=0.1)
 
 
+def test_advection_factor_is_the_feed_rate_seen_by_the_advection() -> None:
+    """k_z and k_in carry the feed rate only: a factor f at v is exactly the plant at f·v."""
+    nets = [
+        ThermalNetwork(PEHD, sample_period_s=1e-3, free_cooling_tau_s=30.0, ambient_c=22.0)
+        for _ in range(3)
+    ]
+    power = np.full(50, 900.0)
+    contact = np.ones(50, dtype=bool)
+    for _ in range(200):  # 10 s
+        a = nets[0].step_block(power, 450.0, contact, advection_factor=1.2)
+        b = nets[1].step_block(power, 540.0, contact)
+        c = nets[2].step_block(power, 450.0, contact)
+    np.testing.assert_allclose(a, b, rtol=0, atol=1e-12)
+    assert nets[0].surround_c == pytest.approx(nets[1].surround_c, abs=1e-12)
+    # more material carried away: colder, by the closed-form steady state's amount
+    hot, _ = steady_state_c(PEHD, 900.0, 450.0, ambient_c=22.0)
+    cold, _ = steady_state_c(PEHD, 900.0, 540.0, ambient_c=22.0)
+    assert c[-1] - a[-1] > 0.0
+    assert hot - cold > 5.0
+
+
+def test_the_advection_variation_is_drawn_after_the_others() -> None:
+    """Adding the advection variation leaves a seed's friction, contact and height as they were."""
+    x = np.linspace(0.0, 200.0, 41)
+    base = replace(
+        PEHD, friction_variation=0.1, contact_variation=0.1, thickness_variation_mm=0.01
+    )
+    with_adv = replace(base, advection_variation=0.1, advection_correlation_mm=40.0)
+    a = SeamDisturbance(base, np.random.default_rng(3))
+    b = SeamDisturbance(with_adv, np.random.default_rng(3))
+    for p in x:
+        assert a.friction_factor(p) == b.friction_factor(p)
+        assert a.contact_factor(p) == b.contact_factor(p)
+        assert a.height_mm(p) == b.height_mm(p)
+        assert a.advection_factor(p) == 1.0
+    values = np.array([b.advection_factor(p) for p in x])
+    assert values.std() > 0.02
+    assert values.min() >= 0.2
+    assert (
+        replace(with_adv, advection_variation=0.0).scaled_disturbances(2.0).advection_variation
+        == 0
+    )
+    assert with_adv.scaled_disturbances(0.5).advection_variation == pytest.approx(0.05)
+
+
 def _weld(config: MachineConfig, *, speed_rpm: float, seed: int = 5) -> list[TickOutput]:
     machine = MachineSim(config)
     job = WeldJobSpec(feed_rate_mm_min=600.0, seam_length_mm=120.0, seed=seed)

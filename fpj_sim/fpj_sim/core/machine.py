@@ -611,6 +611,7 @@ class MachineSim:
         mech = preset.mechanics
         friction = np.full(self._n, mech.friction_coefficient_cold * softening)
         contact_factor = 1.0
+        advection_factor = 1.0
         surface_mm = 0.0
         if self._plant_params is not None and self._disturbance is not None:
             x = self._weld.seam_position_mm if self._weld is not None else 0.0
@@ -620,6 +621,7 @@ class MachineSim:
                 * self._disturbance.friction_factor(x)
             )
             contact_factor = self._disturbance.contact_factor(x)
+            advection_factor = self._disturbance.advection_factor(x)
             surface_mm = self._disturbance.height_mm(x)
         force_true = self._force.step_block(
             depths[:-1] + surface_mm, mech.stiffness_cold_n_per_mm * softening, angles[:-1]
@@ -632,7 +634,11 @@ class MachineSim:
         if isinstance(self._thermal, ThermalNetwork):
             # core/plant.py types the mask as a float array (it takes it as bool)
             temps = self._thermal.step_block(
-                power, feed_rate, contact.astype(np.float64), contact_factor=contact_factor
+                power,
+                feed_rate,
+                contact.astype(np.float64),
+                contact_factor=contact_factor,
+                advection_factor=advection_factor,
             )
         else:
             temps = self._thermal.step_block(power, feed_rate, contact)

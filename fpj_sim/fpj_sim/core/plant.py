@@ -45,6 +45,8 @@ DISTURBANCE_FIELDS = (
     "contact_correlation_mm",
     "thickness_variation_mm",
     "thickness_correlation_mm",
+    "advection_variation",
+    "advection_correlation_mm",
 )
 
 
@@ -93,6 +95,10 @@ class PlantParams:
         thickness_variation_mm: 1-sigma variation of the sheet surface height (thickness
             tolerance, flatness), seen by the plunge depth, mm.
         thickness_correlation_mm: correlation length of the height variation, mm.
+        advection_variation: relative 1-sigma variation of the advection conductances k_z and
+            k_in (the aluminium's thickness and the width of the heated track: the mass per mm
+            of seam that the feed carries through the zone and its surroundings).
+        advection_correlation_mm: correlation length of that variation, mm.
     """
 
     zone_capacity_j_k: float
@@ -114,6 +120,8 @@ class PlantParams:
     contact_correlation_mm: float = 20.0
     thickness_variation_mm: float = 0.0
     thickness_correlation_mm: float = 20.0
+    advection_variation: float = 0.0
+    advection_correlation_mm: float = 20.0
 
     def __post_init__(self) -> None:
         for item in fields(self):
@@ -130,6 +138,7 @@ class PlantParams:
             self.friction_correlation_mm,
             self.contact_correlation_mm,
             self.thickness_correlation_mm,
+            self.advection_correlation_mm,
         )
         if not all(v > 0 for v in positive) or not 0 < self.heat_into_sheet <= 1:
             msg = f"plant capacities, H, lags, correlation lengths must be > 0: {self}"
@@ -153,6 +162,7 @@ class PlantParams:
             friction_variation=self.friction_variation * scale,
             contact_variation=self.contact_variation * scale,
             thickness_variation_mm=self.thickness_variation_mm * scale,
+            advection_variation=self.advection_variation * scale,
         )
 
 
@@ -250,6 +260,7 @@ class ThermalNetwork:
         contact: FloatArray,
         *,
         contact_factor: float = 1.0,
+        advection_factor: float = 1.0,
     ) -> FloatArray:
         """Integrate one block; the ``n + 1`` tip temperatures (T_F) incl. the start.
 
@@ -259,11 +270,13 @@ class ThermalNetwork:
             contact: per sample, whether the tool rubs on the sheet (bool array).
             contact_factor: multiplier of the zone loss G_b over the block (clamping /
                 contact variation along the seam).
+            advection_factor: multiplier of the advection conductances k_z and k_in over the
+                block (the mass per mm of seam the feed carries, along the seam).
         """
         p = self.params
         amb = self.ambient_c
         n = len(power_w)
-        v = feed_rate_mm_min
+        v = feed_rate_mm_min * advection_factor
         dz = self.zone_c - amb
         g_b = (p.zone_loss_w_k + p.zone_loss_quadratic_w_k2 * max(dz, 0.0)) * contact_factor
         k_zone = p.zone_surround_w_k + p.zone_advection_w_k_per_mm_min * v
@@ -320,7 +333,7 @@ class SeamProfile:
 
 
 class SeamDisturbance:
-    """The process disturbances of one weld: friction, contact and height along the seam."""
+    """One weld's disturbances along the seam: friction, contact, height, advection."""
 
     def __init__(self, params: PlantParams, rng: np.random.Generator) -> None:
         """Draw the realisation of one weld from ``rng`` (the weld's own stream)."""
@@ -328,6 +341,8 @@ class SeamDisturbance:
         self._friction = SeamProfile(rng, params.friction_correlation_mm)
         self._contact = SeamProfile(rng, params.contact_correlation_mm)
         self._height = SeamProfile(rng, params.thickness_correlation_mm)
+        # drawn last: the friction, contact and height realisations of a seed stay as they were
+        self._advection = SeamProfile(rng, params.advection_correlation_mm)
 
     def friction_factor(self, position_mm: float) -> float:
         """Multiplier of the friction coefficient at ``position_mm`` (> 0)."""
@@ -336,6 +351,10 @@ class SeamDisturbance:
     def contact_factor(self, position_mm: float) -> float:
         """Multiplier of the zone loss G_b at ``position_mm`` (> 0)."""
         return max(1.0 + self.params.contact_variation * self._contact(position_mm), 0.2)
+
+    def advection_factor(self, position_mm: float) -> float:
+        """Multiplier of the advection conductances k_z, k_in at ``position_mm`` (> 0)."""
+        return max(1.0 + self.params.advection_variation * self._advection(position_mm), 0.2)
 
     def height_mm(self, position_mm: float) -> float:
         """Local rise of the sheet surface at ``position_mm``, mm."""

@@ -263,6 +263,10 @@ class ProcessDisturbances:
         thickness_variation_mm: 1-sigma variation of the sheet surface height (thickness
             tolerance, flatness), seen by the plunge depth, mm.
         thickness_correlation_mm: its correlation length, mm.
+        advection_variation: relative 1-sigma variation of the mass per mm of seam that the
+            feed carries through the zone and its surroundings (aluminium thickness tolerance,
+            width of the heated track), seen by the advection conductances.
+        advection_correlation_mm: its correlation length, mm.
         source: how the numbers were obtained.
     """
 
@@ -272,11 +276,18 @@ class ProcessDisturbances:
     contact_correlation_mm: float
     thickness_variation_mm: float
     thickness_correlation_mm: float
+    advection_variation: float = 0.0
+    advection_correlation_mm: float = 20.0
     source: str = DISTURBANCE_SOURCE
 
     def __post_init__(self) -> None:
         """Validate: amplitudes finite and >= 0, correlation lengths finite and > 0."""
-        for name in ("friction_variation", "contact_variation", "thickness_variation_mm"):
+        for name in (
+            "friction_variation",
+            "contact_variation",
+            "thickness_variation_mm",
+            "advection_variation",
+        ):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0.0):
                 msg = f"process disturbance {name} must be finite and >= 0, got {value!r}"
@@ -285,6 +296,7 @@ class ProcessDisturbances:
             "friction_correlation_mm",
             "contact_correlation_mm",
             "thickness_correlation_mm",
+            "advection_correlation_mm",
         ):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0.0):

@@ -16,6 +16,8 @@ PROCESS_DISTURBANCES: dict[str, dict[str, float]] = {
         "contact_correlation_mm": 20.0,
         "thickness_variation_mm": 0.0,
         "thickness_correlation_mm": 20.0,
+        "advection_variation": 0.0,
+        "advection_correlation_mm": 20.0,
     },
     "pa6gf30_6082": {
         "friction_variation": 0.25,
@@ -24,6 +26,8 @@ PROCESS_DISTURBANCES: dict[str, dict[str, float]] = {
         "contact_correlation_mm": 20.0,
         "thickness_variation_mm": 0.0,
         "thickness_correlation_mm": 20.0,
+        "advection_variation": 0.0,
+        "advection_correlation_mm": 20.0,
     },
     "ppscf_2024": {
         "friction_variation": 0.25,
@@ -32,5 +36,7 @@ PROCESS_DISTURBANCES: dict[str, dict[str, float]] = {
         "contact_correlation_mm": 20.0,
         "thickness_variation_mm": 0.0,
         "thickness_correlation_mm": 20.0,
+        "advection_variation": 0.0,
+        "advection_correlation_mm": 20.0,
     },
 }
