@@ -56,6 +56,43 @@ def test_round_trip_keeps_every_message_byte_for_byte(
         assert [m for m in got if m[0] == topic] == [m for m in weld.messages if m[0] == topic]
 
 
+@pytest.mark.parametrize("storage", ["mcap", "sqlite3"])
+def test_a_reader_opens_its_bag_once_and_reads_nested_topics(
+    weld: SyntheticWeld,
+    storage: str,
+    request: pytest.FixtureRequest,
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """Topic reads share one rosbags reader; an iteration inside another gets its own."""
+    bag = request.getfixturevalue(f"{'sqlite' if storage == 'sqlite3' else 'mcap'}_bag")
+    opened: list[object] = []
+    original = WeldBagReader._rosbags_reader
+
+    def counting(self: WeldBagReader) -> object:
+        opened.append(original(self))
+        return opened[-1]
+
+    monkeypatch.setattr(WeldBagReader, "_rosbags_reader", counting)
+    first, second = topics.WELD_TOPICS[0], topics.WELD_TOPICS[1]
+    with WeldBagReader(bag) as reader:
+        for topic in topics.WELD_TOPICS:
+            assert sum(1 for _ in reader.decoded(topic)) == weld.count(topic)
+        assert len(opened) == 1
+        pairs = 0
+        for outer in reader.messages([first]):
+            inner = [m.data for m in reader.messages([second])]
+            assert inner == [m[3] for m in weld.messages if m[0] == second]
+            assert outer.topic == first
+            pairs += 1
+            if pairs == 3:
+                break
+        assert weld.count(first) > pairs == 3
+        assert len(opened) == 1 + pairs  # the nested ones, each closed after its iteration
+        assert [m.data for m in reader.messages([first])][:1]  # the shared one is free again
+        assert len(opened) == 1 + pairs
+    assert reader._reader is None
+
+
 def test_metadata_is_rosbag2_v9_with_job_outcome_and_hashes(
     mcap_bag: Path, weld: SyntheticWeld
 ) -> None:

@@ -245,6 +245,10 @@ class WeldBagReader:
         self._tmp: tempfile.TemporaryDirectory[str] | None = None
         self._scan: McapScan | None = None
         self._reader_path: Path = self.storage_file
+        #: one rosbags reader for the whole life of this object (opening one parses the
+        #: metadata and every topic's QoS again); a nested iteration opens its own
+        self._reader: Reader | None = None
+        self._reader_busy = False
         msgdefs: dict[str, tuple[str, str]] = {}
         summaries: list[TopicSummary] = []
 
@@ -286,7 +290,11 @@ class WeldBagReader:
             else TopicSummary(s.topic, s.msgtype, s.count, yaml_hashes.get(s.topic, ""))
             for s in summaries
         }
-        self._store = self._build_typestore(msgdefs)
+        try:
+            self._store = self._build_typestore(msgdefs)
+        except BaseException:
+            self.close()
+            raise
         self._times: tuple[int, int] | None = None
 
     # -- opening helpers -----------------------------------------------------------------
@@ -332,30 +340,33 @@ class WeldBagReader:
             raise NotABagError(msg) from None
         return reader
 
+    def _shared_reader(self) -> Reader:
+        """The open rosbags reader of this bag (opened on first use, closed by :meth:`close`)."""
+        if self._reader is None:
+            self._reader = self._rosbags_reader()
+        return self._reader
+
     def _rosbags_topics(self) -> tuple[list[TopicSummary], dict[str, tuple[str, str]]]:
-        reader = self._rosbags_reader()
-        try:
+        reader = self._shared_reader()
+        summaries = [
+            TopicSummary(c.topic, c.msgtype, c.msgcount, c.digest) for c in reader.connections
+        ]
+        msgdefs = {
+            c.msgtype: (
+                "ros2msg" if c.msgdef.format == MessageDefinitionFormat.MSG else "ros2idl",
+                c.msgdef.data,
+            )
+            for c in reader.connections
+            if c.msgdef.format != MessageDefinitionFormat.NONE and c.msgdef.data
+        }
+        if any(not c.msgcount for c in reader.connections) and self.storage == "mcap":
+            counts: dict[str, int] = {}
+            for conn, _, _ in reader.messages():
+                counts[conn.topic] = counts.get(conn.topic, 0) + 1
             summaries = [
-                TopicSummary(c.topic, c.msgtype, c.msgcount, c.digest) for c in reader.connections
+                TopicSummary(s.topic, s.msgtype, counts.get(s.topic, 0), s.type_hash)
+                for s in summaries
             ]
-            msgdefs = {
-                c.msgtype: (
-                    "ros2msg" if c.msgdef.format == MessageDefinitionFormat.MSG else "ros2idl",
-                    c.msgdef.data,
-                )
-                for c in reader.connections
-                if c.msgdef.format != MessageDefinitionFormat.NONE and c.msgdef.data
-            }
-            if any(not c.msgcount for c in reader.connections) and self.storage == "mcap":
-                counts: dict[str, int] = {}
-                for conn, _, _ in reader.messages():
-                    counts[conn.topic] = counts.get(conn.topic, 0) + 1
-                summaries = [
-                    TopicSummary(s.topic, s.msgtype, counts.get(s.topic, 0), s.type_hash)
-                    for s in summaries
-                ]
-        finally:
-            reader.close()
         return summaries, msgdefs
 
     def _build_typestore(self, msgdefs: dict[str, tuple[str, str]]) -> Typestore:
@@ -452,7 +463,9 @@ class WeldBagReader:
             rows.sort(key=lambda m: m.log_time_ns)
             yield from rows
             return
-        reader = self._rosbags_reader()
+        nested = self._reader_busy
+        reader = self._rosbags_reader() if nested else self._shared_reader()
+        self._reader_busy = True
         try:
             conns = [c for c in reader.connections if wanted is None or c.topic in wanted]
             if not conns:
@@ -460,7 +473,10 @@ class WeldBagReader:
             for conn, t, data in reader.messages(connections=conns):
                 yield BagMessage(conn.topic, conn.msgtype, t, bytes(data))
         finally:
-            reader.close()
+            if nested:
+                reader.close()
+            else:
+                self._reader_busy = False
 
     def decode(self, message: BagMessage) -> Any:
         """Deserialize a message with the bag's typestore."""
@@ -476,7 +492,10 @@ class WeldBagReader:
             yield message.log_time_ns, self.decode(message)
 
     def close(self) -> None:
-        """Remove temporary files (the rolled-back sqlite3 copy)."""
+        """Close the bag's reader and remove temporary files (the rolled-back sqlite3 copy)."""
+        if self._reader is not None:
+            self._reader.close()
+            self._reader = None
         if self._tmp is not None:
             self._tmp.cleanup()
             self._tmp = None
