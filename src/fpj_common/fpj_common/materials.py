@@ -238,8 +238,8 @@ DISTURBANCE_SOURCE = (
     "Tables 4-6 with the paper controller profile (scripts/calibrate_plant.py --disturbances, "
     "seed 0, 200 mm seams; geometric mean of paper / simulated sigma_TF, capped at 25 %); "
     "correlation lengths 20 mm: a little less than the tool diameter (25 mm, section 3.2), a "
-    "choice, not calibrated; contact, thickness and advection variation: off (0), the tool's run-out "
-    "alone gives sigma_Fa of the paper's size (docs/campaign.md)"
+    "choice, not calibrated; contact, thickness and advection variation: off (0), the tool's "
+    "run-out alone gives sigma_Fa of the paper's size (docs/campaign.md)"
 )
 
 
