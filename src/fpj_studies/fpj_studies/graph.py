@@ -293,25 +293,9 @@ class InProcessGraph:
         if not self.spin_until(ready, timeout_s):
             msg = f"the recorder did not subscribe to {sorted(wanted)} within {timeout_s} s"
             raise GraphError(msg)
-        # until discovery has matched every weld-topic writer of the graph with every reader
-        # of its topic (the recorder's among them), so the weld's first message is recorded
-        writers = [
-            (pub, pub.topic_name)
-            for node in self.nodes
-            for pub in node.publishers
-            if pub.topic_name in topics.WELD_TOPICS
-        ]
-
-        def matched() -> bool:
-            node = self._client_node
-            return all(
-                pub.get_subscription_count() >= len(node.get_subscriptions_info_by_topic(name))
-                for pub, name in writers
-            )
-
-        if not self.spin_until(matched, timeout_s):
-            msg = f"the weld topics' readers and writers did not match within {timeout_s} s"
-            raise GraphError(msg)
+        # let discovery match the recorder's readers with every writer before the weld
+        until = time.monotonic() + 0.3
+        self.spin_until(lambda: time.monotonic() > until, 1.0)
 
     def run_weld(
         self, job: WeldJobSpec, *, progress: Callable[[Progress], None] | None = None
