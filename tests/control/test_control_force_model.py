@@ -137,6 +137,10 @@ def test_yaml_round_trip_and_bad_files(tmp_path) -> None:
     )
     (tmp_path / "v1.yaml").write_text(old)
     assert load_force_model(tmp_path / "v1.yaml") == params
+    # ... and a version 1 file that holds the curvature was not written by version 1
+    (tmp_path / "v1c.yaml").write_text(path.read_text().replace("version: 2", "version: 1"))
+    with pytest.raises(ModelFileError, match="later version than 1: gain_curvature_n_per_mm_k2"):
+        load_force_model(tmp_path / "v1c.yaml")
     (tmp_path / "other.yaml").write_text("format: fpj_temperature_model\nversion: 1\n")
     with pytest.raises(ModelFileError, match="is not a fpj_force_model file"):
         load_force_model(tmp_path / "other.yaml")

@@ -83,6 +83,12 @@ def test_model_file_layout_is_checked(tmp_path) -> None:
         ("  tau_s: 10.096", "  tau_s: 10.096\n  c5: 1.0", "unknown parameters: c5"),
         ("fit: {}", "fit: 3", "'fit' must be a mapping"),
         ("fit: {}", "fit: [", "is not valid YAML"),
+        # a version 1 file cannot hold the slow mode (version 2 introduced it)
+        (
+            "  tau_s: 10.096",
+            "  tau_s: 10.096\n  slow_fraction: 0.5\n  slow_time_constant_s: 20.0",
+            "parameters of a later version than 1: slow_fraction, slow_time_constant_s",
+        ),
     ):
         assert old in text
         path.write_text(text.replace(old, new))

@@ -68,6 +68,7 @@ FORCE_MODEL_FILE = ModelFileFormat(
     version=FORCE_MODEL_FILE_VERSION,
     keys=_PARAM_KEYS,
     required=len(_PARAM_KEYS) - 1,
+    since={"gain_curvature_n_per_mm_k2": 2},
     header=(
         "# Plunge depth -> axial force model of fpj_control (two poles, one zero, dead time,\n"
         "# gain K(T) = max(K_ref + dK/dT D + c D^2, K_min), D = T - T_ref, held at the\n"

@@ -16,7 +16,8 @@ under a comment header.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Mapping
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -40,6 +41,9 @@ class ModelFileFormat:
         required: how many of the first ``keys`` a file must have (the rest keep their
             defaults); ``None`` = all.
         header: comment lines written above the YAML (each starting with ``#``).
+        since: the version that introduced a parameter, for those added after version 1
+            (a file of an older version that has one is rejected: it was not written by
+            the reader of its version).
     """
 
     name: str
@@ -48,6 +52,7 @@ class ModelFileFormat:
     keys: tuple[str, ...]
     required: int | None = None
     header: str = ""
+    since: Mapping[str, int] = field(default_factory=dict)
 
 
 def config_path(filename: str) -> Path:
@@ -90,6 +95,10 @@ def read_model_file(path: str | Path, fmt: ModelFileFormat) -> dict[str, Any]:
     unknown = sorted(set(params) - set(fmt.keys))
     problems = [f"parameters missing: {', '.join(missing)}"] if missing else []
     problems += [f"unknown parameters: {', '.join(unknown)}"] if unknown else []
+    newer = [key for key in params if fmt.since.get(key, 1) > version]
+    problems += (
+        [f"parameters of a later version than {version}: {', '.join(newer)}"] if newer else []
+    )
     if problems:
         msg = f"{path}: {'; '.join(problems)}"
         raise ModelFileError(msg)

@@ -76,6 +76,7 @@ TEMPERATURE_MODEL_FILE = ModelFileFormat(
     version=MODEL_FILE_VERSION,
     keys=_PARAM_KEYS,
     required=5,
+    since={"slow_fraction": 2, "slow_time_constant_s": 2},
     header=(
         "# Tool-temperature model of fpj_control, Meyer et al. 2021 eq. (7)/(16)-(18).\n"
         "# c1 degC/W, c2 degC*min/mm, c3 degC*min^2/mm^2, c4 -, tau s, T_inf degC, dead time s,\n"
