@@ -68,6 +68,18 @@ def test_localhost_discovery_loads_the_loopback_profile(monkeypatch: pytest.Monk
     # a child process that inherits the environment keeps the loopback profile
     monkeypatch.delenv(dds.PROFILES_ENV[1])
     assert dds.use_fpj_dds_profiles() == str(dds.LOCALHOST_PROFILES_FILE)
+    # ... also when it inherits our profile file and asks for LOCALHOST again (the range
+    # must become SYSTEM_DEFAULT, or rmw adds a UDP transport on every interface)
+    monkeypatch.setenv(dds.RANGE_ENV, "LOCALHOST")
+    assert os.environ[dds.PROFILES_ENV[1]] == str(dds.LOCALHOST_PROFILES_FILE)
+    assert dds.use_fpj_dds_profiles() == str(dds.LOCALHOST_PROFILES_FILE)
+    assert os.environ[dds.RANGE_ENV] == "SYSTEM_DEFAULT"
+    # a profile file of the user's own is theirs: left as it is, range and all
+    monkeypatch.setenv(dds.PROFILES_ENV[0], "/etc/my_profiles.xml")
+    monkeypatch.setenv(dds.RANGE_ENV, "LOCALHOST")
+    assert dds.use_fpj_dds_profiles() == "/etc/my_profiles.xml"
+    assert os.environ[dds.RANGE_ENV] == "LOCALHOST"
+    monkeypatch.delenv(dds.PROFILES_ENV[0])
     # a multi-host graph: the lease-only profile, the range left as the user set it
     for wanted, peers in (("SUBNET", ""), ("LOCALHOST", "192.0.2.7")):
         for name in (*dds.PROFILES_ENV, dds.LOCALHOST_MARK_ENV):

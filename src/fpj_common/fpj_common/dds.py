@@ -47,9 +47,15 @@ def use_fpj_dds_profiles() -> str | None:
         The profile file in effect (the user's own if one was set), or ``None`` if ours is
         missing from the installation (Fast DDS defaults then apply).
     """
+    ours = {_resolved(PROFILES_FILE), _resolved(LOCALHOST_PROFILES_FILE)}
     for name in PROFILES_ENV:
-        if os.environ.get(name):
-            return os.environ[name]
+        chosen = os.environ.get(name)
+        if chosen and _resolved(Path(chosen)) not in ours:
+            return chosen
+    # one of ours, inherited from an fpj parent (or none): chosen again for this environment,
+    # e.g. a child that asks for LOCALHOST once more gets the loopback profile *and* the range
+    for name in PROFILES_ENV:
+        os.environ.pop(name, None)
     if localhost_requested():
         if not LOCALHOST_PROFILES_FILE.is_file():
             return None
@@ -61,6 +67,13 @@ def use_fpj_dds_profiles() -> str | None:
         return None
     os.environ[PROFILES_ENV[1]] = str(PROFILES_FILE)
     return str(PROFILES_FILE)
+
+
+def _resolved(path: Path) -> Path:
+    try:
+        return path.resolve()
+    except OSError:
+        return path
 
 
 def localhost_requested() -> bool:
