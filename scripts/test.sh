@@ -13,6 +13,9 @@ ruff check .
 ruff format --check --quiet . || { echo "test: ruff format would change files (run: ruff format .)"; exit 1; }
 echo "test: mypy (pyproject.toml [tool.mypy]; strict on the pure cores, fpj_common.machine_profile, fpj_recording.bag)"
 mypy
-echo "test: pytest (ROS_DOMAIN_ID=$ROS_DOMAIN_ID, discovery $ROS_AUTOMATIC_DISCOVERY_RANGE)"
+# two pytest-xdist workers (a ROS domain of their own each, tests/conftest.py); a test file
+# stays on one worker (its module fixtures run once); FPJ_TEST_WORKERS=0 runs in this process
+workers="${FPJ_TEST_WORKERS:-2}"
+echo "test: pytest on $workers workers (discovery $ROS_AUTOMATIC_DISCOVERY_RANGE)"
 # pytest exits 5 when it collected no test: that is a failure here too
-python -m pytest "$@"
+python -m pytest -n "$workers" --dist loadfile "$@"

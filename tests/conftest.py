@@ -32,6 +32,15 @@ os.environ.setdefault("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
 if "FPJ_TEST_DOMAIN_ID" not in os.environ:
     # one domain per test run (1..100), inherited by the subprocesses a test starts
     os.environ["FPJ_TEST_DOMAIN_ID"] = str(1 + os.getpid() % 100)
+_XDIST_WORKER = os.environ.get("PYTEST_XDIST_WORKER", "")
+if _XDIST_WORKER.startswith("gw") and "FPJ_TEST_XDIST_BASE" not in os.environ:
+    # pytest-xdist (scripts/test.sh runs two workers): each worker gets a domain of its own,
+    # 12 apart, and so do the domains derived from it (engine workers +1..+9, the fault,
+    # sysid and study domains); the base is shared by the run's workers
+    _run = os.environ.get("PYTEST_XDIST_TESTRUNUID", "0")
+    _base = 1 + int(_run[:8] or "0", 16) % 38
+    os.environ["FPJ_TEST_XDIST_BASE"] = str(_base)
+    os.environ["FPJ_TEST_DOMAIN_ID"] = str(_base + 12 * int(_XDIST_WORKER[2:]))
 os.environ["ROS_DOMAIN_ID"] = os.environ["FPJ_TEST_DOMAIN_ID"]
 # the fpj Fast DDS profile (3 s lease), as every fpj process loads it, before any participant
 use_fpj_dds_profiles()
