@@ -36,7 +36,8 @@ _XDIST_WORKER = os.environ.get("PYTEST_XDIST_WORKER", "")
 if _XDIST_WORKER.startswith("gw") and "FPJ_TEST_XDIST_BASE" not in os.environ:
     # pytest-xdist (scripts/test.sh runs two workers): each worker gets a domain of its own,
     # 12 apart, and so do the domains derived from it (engine workers +1..+9, the fault,
-    # sysid and study domains); the base is shared by the run's workers
+    # sysid and study domains); the base is shared by the run's workers. Laid out for two or
+    # three workers: with more, the derived domains of far-apart workers may wrap into each other
     _run = os.environ.get("PYTEST_XDIST_TESTRUNUID", "0")
     _base = 1 + int(_run[:8] or "0", 16) % 38
     os.environ["FPJ_TEST_XDIST_BASE"] = str(_base)
