@@ -31,7 +31,7 @@ from fpj_studies.faults.model import (
     Request,
     WeldRecord,
 )
-from fpj_studies.faults.observer import ExceptionHooks, FaultAgent
+from fpj_studies.faults.observer import TOPIC_TYPES, ExceptionHooks, FaultAgent
 from fpj_studies.faults.recorder import RecorderProcess, read_text
 
 
@@ -137,6 +137,22 @@ class CaseRunner:
 
         if not self.graph.spin_until(ready, timeout_s):
             msg = f"the recorder did not subscribe to every topic within {timeout_s} s"
+            raise GraphError(msg)
+        # every writer of this process has matched every reader of its topic (a recorder in
+        # a process of its own takes longer to match under load), then discovery's other half
+        node = self.agent.node
+        writers = [
+            pub for n in self.graph.nodes for pub in n.publishers if pub.topic_name in TOPIC_TYPES
+        ]
+
+        def matched() -> bool:
+            return all(
+                pub.get_subscription_count() >= node.count_subscribers(pub.topic_name)
+                for pub in writers
+            )
+
+        if not self.graph.spin_until(matched, timeout_s):
+            msg = f"the weld topics' writers did not match their readers within {timeout_s} s"
             raise GraphError(msg)
         until = time.monotonic() + 0.5  # let discovery match readers and writers
         self.graph.spin_until(lambda: time.monotonic() > until, 2.0)
