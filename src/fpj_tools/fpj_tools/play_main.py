@@ -12,6 +12,8 @@ from __future__ import annotations
 
 import argparse
 import math
+import signal
+import threading
 import time
 from pathlib import Path
 from typing import Any
@@ -74,6 +76,19 @@ def cmd_play(args: argparse.Namespace) -> int:
         return _play(reader, types, config, args.delay, wait=args.wait_for_subscribers)
 
 
+def _on_sigint(stop: threading.Event) -> Any:
+    """Make SIGINT set ``stop``, a second one raise (main thread only); the previous handler."""
+    if threading.current_thread() is not threading.main_thread():
+        return None
+
+    def handler(_signum: int, _frame: Any) -> None:
+        if stop.is_set():  # a second Ctrl-C while the bag is still being read
+            raise KeyboardInterrupt
+        stop.set()
+
+    return signal.signal(signal.SIGINT, handler)
+
+
 def _profile(topic: str, offered: Any) -> Any:
     """The QoS: ``fpj_common.qos`` for fpj topics, else the offered one, else reliable 100."""
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -125,8 +140,11 @@ def _play(
     offered = offered_qos(reader)
     use_fpj_dds_profiles()
     context = Context()
-    # Ctrl-C raises KeyboardInterrupt here (rclpy's own handler would only shut the context)
+    # Ctrl-C sets a flag that the loop checks (rclpy's own handler would only shut the
+    # context; a KeyboardInterrupt raised while Python runs a finalizer would be swallowed)
     rclpy.init(args=[], context=context, signal_handler_options=SignalHandlerOptions.NO)
+    stop = threading.Event()
+    previous = _on_sigint(stop)
     node = None
     played, clock_ns = 0, 0
     try:
@@ -137,19 +155,23 @@ def _play(
         }
         pub_clock = node.create_publisher(Clock, topics.CLOCK, qos.CLOCK)
         while wait and any(p.get_subscription_count() == 0 for p in pubs.values()):
-            time.sleep(0.05)
-        time.sleep(delay)
+            if stop.wait(0.05):
+                raise KeyboardInterrupt
+        if stop.wait(delay):
+            raise KeyboardInterrupt
         pace = "as fast as possible" if config.as_fast_as_possible else f"at rate {config.rate:g}"
         print(f"fpj-bag: playing {len(pubs)} topics of {reader.path} {pace}", flush=True)
         wall0 = time.monotonic()
         sim0: int | None = None
         for item in schedule(reader, config):
+            if stop.is_set():
+                raise KeyboardInterrupt
             if item.clock_ns is not None:
                 sim0 = item.clock_ns if sim0 is None else sim0
                 if not config.as_fast_as_possible:
                     wait = wall0 + (item.clock_ns - sim0) * 1e-9 / config.rate - time.monotonic()
-                    if wait > 0:
-                        time.sleep(wait)
+                    if wait > 0 and stop.wait(wait):
+                        raise KeyboardInterrupt
                 clock_ns = item.clock_ns
                 msg = Clock()
                 msg.clock.sec, msg.clock.nanosec = divmod(clock_ns, 1_000_000_000)
@@ -157,11 +179,13 @@ def _play(
             if item.message is not None:
                 pubs[item.message.topic].publish(item.message.data)
                 played += 1
-        time.sleep(0.2)  # let the last reliable samples go out before the writers go
+        stop.wait(0.2)  # let the last reliable samples go out before the writers go
     except KeyboardInterrupt:
         print(f"fpj-bag: play interrupted at {clock_ns * 1e-9:.3f} s after {played} messages")
         return EXIT_OK
     finally:
+        if previous is not None:
+            signal.signal(signal.SIGINT, previous)
         if node is not None:
             node.destroy_node()
         context.try_shutdown()
