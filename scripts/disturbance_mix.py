@@ -24,6 +24,8 @@ from pathlib import Path
 
 import numpy as np
 
+from fpj_studies.campaign import sigma_tf_within
+
 Key = tuple[str, float, float]
 
 
@@ -43,11 +45,8 @@ def _sigmas(path: Path) -> dict[Key, tuple[float, float, str]]:
 
 
 def _within(sim: list[float], keys: list[Key], off: dict[Key, tuple[float, float, str]]) -> int:
-    """Rows whose σ_TF is within the acceptance factor of the paper's (1.5 / 2)."""
-    factors = [1.5 if off[k][2] == "4" else 2.0 for k in keys]
-    return sum(
-        off[k][1] / f <= s <= off[k][1] * f for s, k, f in zip(sim, keys, factors, strict=True)
-    )
+    """Rows whose σ_TF is within the campaign's acceptance factor of the paper's."""
+    return sum(sigma_tf_within(s, off[k][1], off[k][2]) for s, k in zip(sim, keys, strict=True))
 
 
 def _log_rms(sim: list[float], keys: list[Key], off: dict[Key, tuple[float, float, str]]) -> float:

@@ -354,6 +354,16 @@ def _within_factor(value: float, reference: float, factor: float) -> bool:
     return math.isfinite(value) and reference / factor <= value <= reference * factor
 
 
+def sigma_tf_factor(table: str) -> float:
+    """The acceptance factor of a row's σ_TF against the paper's: 1.5 on Table 4, else 2."""
+    return 1.5 if table == "4" else 2.0
+
+
+def sigma_tf_within(sim_c: float, paper_c: float, table: str) -> bool:
+    """Whether a simulated σ_TF is within its table's acceptance factor of the paper's."""
+    return _within_factor(sim_c, paper_c, sigma_tf_factor(table))
+
+
 @dataclass(frozen=True)
 class Comparison:
     """The campaign's acceptance counts (issue 16), ``(met, of)`` each.
@@ -387,16 +397,14 @@ def compare(results: Sequence[RowResult]) -> Comparison:
     def count(items: Sequence[Any], test: Any) -> tuple[int, int]:
         return sum(bool(test(i)) for i in items), len(items)
 
-    def sigma_tf(r: RowResult, factor: float) -> bool:
-        return _within_factor(r.tool_temperature_std_c, r.row.paper_tool_temperature_std_c, factor)
+    def sigma_tf(r: RowResult) -> bool:
+        return sigma_tf_within(
+            r.tool_temperature_std_c, r.row.paper_tool_temperature_std_c, r.row.table
+        )
 
     return Comparison(
-        paper_sigma_tf_table4=count(
-            [r for r in papers if r.row.table == "4"], lambda r: sigma_tf(r, 1.5)
-        ),
-        paper_sigma_tf_tables56=count(
-            [r for r in papers if r.row.table != "4"], lambda r: sigma_tf(r, 2.0)
-        ),
+        paper_sigma_tf_table4=count([r for r in papers if r.row.table == "4"], sigma_tf),
+        paper_sigma_tf_tables56=count([r for r in papers if r.row.table != "4"], sigma_tf),
         paper_sigma_fa=count(
             papers,
             lambda r: abs(r.axial_force_std_n / r.row.paper_axial_force_std_n - 1.0) <= 0.25,
