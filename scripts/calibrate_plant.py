@@ -4,6 +4,7 @@ Usage (in the workspace, ``source scripts/env.sh``)::
 
     python scripts/calibrate_plant.py                     # thermal network, print targets
     python scripts/calibrate_plant.py --tip-lag-s 1.0     # the same with another sensor lag
+    python scripts/calibrate_plant.py --friction-velocity-coeff 0.6 --friction-reference-rpm 150
     python scripts/calibrate_plant.py --disturbances DIR  # friction variation, tool run-out
     python scripts/calibrate_plant.py --check             # only print the targets as they are
 
@@ -62,6 +63,24 @@ def _positive_seconds(text: str) -> float:
     return value
 
 
+def _non_negative(text: str) -> float:
+    """A finite value >= 0 (argparse type)."""
+    value = finite_float(text)
+    if value < 0.0:
+        msg = f"must be >= 0, got {text!r}"
+        raise argparse.ArgumentTypeError(msg)
+    return value
+
+
+def _positive_rpm(text: str) -> float:
+    """A finite speed > 0 1/min (argparse type)."""
+    value = finite_float(text)
+    if value <= 0.0:
+        msg = f"must be > 0 1/min, got {text!r}"
+        raise argparse.ArgumentTypeError(msg)
+    return value
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the calibration (or only the check); 0 when every target is met."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -82,6 +101,21 @@ def main(argv: list[str] | None = None) -> int:
         default=None,
         help="set the thermocouple's lag behind the tool face (a fixed physical parameter, "
         "docs/sim.md) before calibrating the network; default: the table's",
+    )
+    parser.add_argument(
+        "--friction-velocity-coeff",
+        type=_non_negative,
+        default=None,
+        metavar="S_PER_M",
+        help="set lambda_v of the friction law's velocity factor (a fixed physical parameter, "
+        "docs/sim.md) before calibrating the network; default: the table's",
+    )
+    parser.add_argument(
+        "--friction-reference-rpm",
+        type=_positive_rpm,
+        default=None,
+        metavar="RPM",
+        help="set the speed at which the velocity factor is 1; default: the table's",
     )
     args = parser.parse_args(argv)
     rows = dict(PLANT_TABLE)
@@ -110,6 +144,10 @@ def main(argv: list[str] | None = None) -> int:
         start = rows[REFERENCE]
         if args.tip_lag_s is not None:
             start = replace(start, tip_lag_s=args.tip_lag_s)
+        if args.friction_velocity_coeff is not None:
+            start = replace(start, friction_velocity_coeff_s_m=args.friction_velocity_coeff)
+        if args.friction_reference_rpm is not None:
+            start = replace(start, friction_reference_speed_rpm=args.friction_reference_rpm)
         best, _ = calibrate_thermal(
             start, max_evaluations=args.max_evaluations, rounds=args.rounds
         )

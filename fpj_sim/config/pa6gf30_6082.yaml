@@ -11,7 +11,7 @@ machine:
     noise_scale: 1.0                # 0 = noise-free sensors (system identification checks)
     plant_model: physical           # physical (thermal network, disturbances) | ideal (eq. (7))
     disturbance_scale: 1.0          # factor on the seeded process disturbances (0 = none)
-    runout_amplitude_mm: 0.0733       # tool run-out (calibrated, fpj_sim core/plant_table.py) -> sigma_F about 260 N at 2000 N
+    runout_amplitude_mm: 0.0729       # tool run-out (calibrated, fpj_sim core/plant_table.py) -> sigma_F about 260 N at 2000 N
     faults: ""                      # e.g. "temperature:dropout:5:1; torque:torque_jump:8:0:0.3"
     fault_time_base: feed           # fault times count from the feed start (or: weld)
     dwell_s: 1.0                    # force near F_set this long before the feed starts, s

@@ -77,10 +77,26 @@ def test_tip_lags_the_zone() -> None:
 
 
 def test_friction_falls_with_sliding_velocity() -> None:
-    factor = friction_velocity_factor(PEHD, np.array([150.0, 300.0, 1200.0]))
-    assert factor[1] == pytest.approx(1.0)
-    assert factor[0] > 1.0 > factor[2]
-    assert factor[2] > 0.5
+    """exp(-lambda_v (w - w_ref) r_eff), 1 at n_ref; the table's law: -31 % from 300 to 1000."""
+    n_ref = PEHD.friction_reference_speed_rpm
+    speeds = np.array([n_ref, 300.0, 1000.0, 1200.0])
+    factor = friction_velocity_factor(PEHD, speeds)
+    assert factor[0] == pytest.approx(1.0)
+    assert np.all(np.diff(factor) < 0.0)
+    r_eff_m = (2.0 / 3.0) * 12.5e-3
+    dw = (1000.0 - 300.0) * 2.0 * math.pi / 60.0
+    expected = math.exp(-PEHD.friction_velocity_coeff_s_m * dw * r_eff_m)
+    assert factor[2] / factor[1] == pytest.approx(expected, rel=1e-12)
+    assert factor[2] / factor[1] == pytest.approx(0.69, abs=0.01)
+
+
+def test_power_still_rises_with_speed_over_the_mpc_range() -> None:
+    """M·w at a fixed temperature grows with n up to 1200 1/min (the controllers can heat)."""
+    speeds = np.linspace(150.0, 1200.0, 50)
+    power = speeds * friction_velocity_factor(PEHD, speeds)
+    assert np.all(np.diff(power) > 0.0)
+    # but flattens: the last 100 1/min add far less than the first
+    assert power[-1] - power[-6] < 0.5 * (power[5] - power[0])
 
 
 def test_seam_profile_unit_variance_and_correlation_length() -> None:

@@ -112,8 +112,8 @@ class PlantParams:
     surround_loss_quadratic_w_k2: float = 0.0
     heat_into_sheet: float = 0.9
     tip_lag_s: float = 0.3
-    friction_velocity_coeff_s_m: float = 0.3
-    friction_reference_speed_rpm: float = 300.0
+    friction_velocity_coeff_s_m: float = 0.6
+    friction_reference_speed_rpm: float = 150.0
     friction_variation: float = 0.0
     friction_correlation_mm: float = 20.0
     contact_variation: float = 0.0

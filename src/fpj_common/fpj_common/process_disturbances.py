@@ -10,7 +10,7 @@ from __future__ import annotations
 
 PROCESS_DISTURBANCES: dict[str, dict[str, float]] = {
     "pehd_6082": {
-        "friction_variation": 0.16816601821086788,
+        "friction_variation": 0.1528489039619612,
         "friction_correlation_mm": 20.0,
         "contact_variation": 0.0,
         "contact_correlation_mm": 20.0,
@@ -20,7 +20,7 @@ PROCESS_DISTURBANCES: dict[str, dict[str, float]] = {
         "advection_correlation_mm": 20.0,
     },
     "pa6gf30_6082": {
-        "friction_variation": 0.25,
+        "friction_variation": 0.23555484682849606,
         "friction_correlation_mm": 20.0,
         "contact_variation": 0.0,
         "contact_correlation_mm": 20.0,

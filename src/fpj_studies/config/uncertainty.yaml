@@ -137,7 +137,7 @@ parameters:
     high: 0.09
     source: >-
       axial run-out of the tool face (tool clamping, wear); 0.05-0.09 mm spans the paper's
-      sigma_Fa of 190-330 N (Table 4), around the calibrated tool's 0.0733 mm
+      sigma_Fa of 190-330 N (Table 4), around the calibrated tool's 0.0729 mm
   # --- sensors ------------------------------------------------------------------------------
   - name: tc_noise
     path: machine.sensors.thermocouple_noise_c
