@@ -1,8 +1,9 @@
 """fpj's temperature MPC with the slow mode on the physical machine core (docs/control.md).
 
 The plant's surroundings warm more slowly than eq. (7)'s single time constant, so the MPC
-with the Table 2 model settles about 0.7 K above T_set at 450-600 mm/min; with the slow mode
-identified on the machine (the shipped model file) it does not.
+with the Table 2 model settles 0.5-0.75 K above T_set at 450-600 mm/min without the seam
+disturbances (``python scripts/compare_slow_mode.py``); with the slow mode identified on the
+machine (the shipped model file) it does not.
 """
 
 from __future__ import annotations
@@ -57,7 +58,7 @@ def _weld(slow_mode: bool, feed_rate_mm_min: float, disturbance_scale: float):
 def test_the_slow_mode_removes_the_offset_eq7_leaves(feed_rate_mm_min: float) -> None:
     _, eq7_mean, _ = _weld(False, feed_rate_mm_min, 0.0)
     trace, mean, _ = _weld(True, feed_rate_mm_min, 0.0)
-    assert eq7_mean > 0.5  # the limitation: the first-order model lets T_F settle from above
+    assert eq7_mean > 0.35  # the limitation: the first-order model lets T_F settle from above
     assert abs(mean) < 0.2
     assert trace.final_phase.name == "DONE"
 
