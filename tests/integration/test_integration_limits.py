@@ -25,6 +25,7 @@ pytest.importorskip("rclpy")
 from fpj_common import topics  # noqa: E402
 from fpj_common.jobs import WeldJobSpec  # noqa: E402
 from fpj_common.materials import COMBINATIONS  # noqa: E402
+from fpj_control.core.temperature_model import default_model_path  # noqa: E402
 from fpj_recording.bag.analysis import load_weld_series, weld_report  # noqa: E402
 from fpj_recording.bag.reader import WeldBagReader  # noqa: E402
 from fpj_studies.faults import get_case, run_case  # noqa: E402
@@ -33,6 +34,10 @@ from fpj_studies.graph import GraphOptions, InProcessGraph  # noqa: E402
 #: the goals and limits here were sized on the ideal plant (eq. (7)): on the physical plant
 #: our profile misses them (docs/sim.md, README), so these plumbing tests select it explicitly
 IDEAL_PLANT = {"plant_model": "ideal"}
+#: the ideal plant's own model (Table 2) for our profile's temperature MPC: the shipped
+#: slow-mode file belongs to the physical plant, and on the ideal plant it overshoots the top
+#: of the range past the T_F limit (docs/control.md, "The slow mode")
+IDEAL_PLANT_MODEL = {"model_path": str(default_model_path(slow_mode=False))}
 
 
 def _weld_cli(*args: str, output: Path) -> subprocess.CompletedProcess[str]:
@@ -68,7 +73,10 @@ def test_main_job_rejects_the_unreachable_melt_target_and_runs_a_reachable_one(
 def test_unreachable_target_in_a_weld_is_clamped_flagged_and_reported(tmp_path: Path) -> None:
     """A tj_estimator target StartWeld never saw: clamped to 275 °C, flagged everywhere."""
     options = GraphOptions(
-        output_dir=tmp_path, tj_estimator={"target_melt_depth_mm": 0.6}, machine=IDEAL_PLANT
+        output_dir=tmp_path,
+        tj_estimator={"target_melt_depth_mm": 0.6},
+        machine=IDEAL_PLANT,
+        temperature_mpc=IDEAL_PLANT_MODEL,
     )
     with InProcessGraph(options) as graph:
         run = graph.run_weld(WeldJobSpec(feed_rate_mm_min=525.0, seam_length_mm=100.0, seed=2))

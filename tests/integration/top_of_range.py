@@ -31,6 +31,10 @@ CASES = (
     ("pa6gf30_6082", (225.0, 600.0)),
     ("ppscf_2024", (300.0, 450.0)),
 )
+#: F_set of the top-of-range welds where the preset's cannot reach the top (NaN elsewhere):
+#: at 2500 N the simulated PPS-CF / 2024 holds at most 370 / 358 degC at 300 / 450 mm/min
+#: with n = 1200 1/min (docs/sim.md, "Result"), below the range's 395 degC; 4000 N reaches it
+TOP_FORCE_N = {"ppscf_2024": 4000.0}
 
 
 @dataclass(frozen=True)
@@ -64,6 +68,7 @@ def top_of_range_weld(
         seam_length_mm=seam_length_mm,
         seed=seed,
         n_start_rpm=200.0 if feed_rate_mm_min < 200.0 else math.nan,  # paper, section 6.1
+        force_setpoint_n=TOP_FORCE_N.get(material, math.nan),
     )
     run = graph.run_weld(job)
     assert run.bag_path is not None
