@@ -45,40 +45,13 @@ from fpj_studies.plant_calibration import (
     write_runout,
     write_table,
 )
-from fpj_tools.argtypes import finite_float
+from fpj_tools.argtypes import float_above
 
 ROOT = Path(__file__).resolve().parent.parent
 TABLE_PATH = ROOT / "fpj_sim" / "fpj_sim" / "core" / "plant_table.py"
 DISTURBANCE_PATH = ROOT / "src" / "fpj_common" / "fpj_common" / "process_disturbances.py"
 NODE_CONFIGS = sorted((ROOT / "fpj_sim" / "config").glob("*.yaml"))
 REFERENCE = "pehd_6082"
-
-
-def _positive_seconds(text: str) -> float:
-    """A finite time > 0 s (argparse type: a bad value is one line and exit 2)."""
-    value = finite_float(text)
-    if value <= 0.0:
-        msg = f"must be > 0 s, got {text!r}"
-        raise argparse.ArgumentTypeError(msg)
-    return value
-
-
-def _non_negative(text: str) -> float:
-    """A finite value >= 0 (argparse type)."""
-    value = finite_float(text)
-    if value < 0.0:
-        msg = f"must be >= 0, got {text!r}"
-        raise argparse.ArgumentTypeError(msg)
-    return value
-
-
-def _positive_rpm(text: str) -> float:
-    """A finite speed > 0 1/min (argparse type)."""
-    value = finite_float(text)
-    if value <= 0.0:
-        msg = f"must be > 0 1/min, got {text!r}"
-        raise argparse.ArgumentTypeError(msg)
-    return value
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -97,14 +70,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--rounds", type=int, default=2, help="record / surrogate-fit rounds")
     parser.add_argument(
         "--tip-lag-s",
-        type=_positive_seconds,
+        type=float_above(0.0, unit="s"),
         default=None,
         help="set the thermocouple's lag behind the tool face (a fixed physical parameter, "
         "docs/sim.md) before calibrating the network; default: the table's",
     )
     parser.add_argument(
         "--friction-velocity-coeff",
-        type=_non_negative,
+        type=float_above(0.0, inclusive=True),
         default=None,
         metavar="S_PER_M",
         help="set lambda_v of the friction law's velocity factor (a fixed physical parameter, "
@@ -112,7 +85,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument(
         "--friction-reference-rpm",
-        type=_positive_rpm,
+        type=float_above(0.0, unit="1/min"),
         default=None,
         metavar="RPM",
         help="set the speed at which the velocity factor is 1; default: the table's",

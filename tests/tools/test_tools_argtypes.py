@@ -9,7 +9,7 @@ import pytest
 
 from fpj_studies import campaign, identify_force, weld_main
 from fpj_tools import sysid_main
-from fpj_tools.argtypes import SEED_MAX, bounded_int, finite_float, seed_int
+from fpj_tools.argtypes import SEED_MAX, bounded_int, finite_float, float_above, seed_int
 
 
 def test_seed_range() -> None:
@@ -23,6 +23,36 @@ def test_seed_range() -> None:
     for bad in ("nan", "inf", "-inf", "x"):
         with pytest.raises(argparse.ArgumentTypeError):
             finite_float(bad)
+
+
+def test_float_above_refuses_the_bound_unless_inclusive() -> None:
+    positive = float_above(0.0, unit="s")
+    assert positive("0.3") == 0.3
+    with pytest.raises(argparse.ArgumentTypeError, match=r"must be > 0 s, got '0'"):
+        positive("0")
+    with pytest.raises(argparse.ArgumentTypeError, match="finite"):
+        positive("inf")
+    non_negative = float_above(0.0, inclusive=True)
+    assert non_negative("0") == 0.0
+    with pytest.raises(argparse.ArgumentTypeError, match=r"must be >= 0, got '-0.1'"):
+        non_negative("-0.1")
+
+
+def test_calibrate_plant_refuses_a_negative_friction_coefficient(capsys) -> None:
+    """``scripts/calibrate_plant.py --friction-velocity-coeff -1``: one line, exit 2."""
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[2] / "scripts" / "calibrate_plant.py"
+    spec = importlib.util.spec_from_file_location("calibrate_plant", path)
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    with pytest.raises(SystemExit) as exc:
+        module.main(["--friction-velocity-coeff", "-1"])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert "must be >= 0, got '-1'" in err[-1] and "Traceback" not in "\n".join(err)
 
 
 @pytest.mark.parametrize(

@@ -42,3 +42,18 @@ def bounded_int(low: int, high: int) -> Callable[[str], int]:
 
 #: a seed of one weld: 0 .. 2^32 - 1
 seed_int = bounded_int(0, SEED_MAX)
+
+
+def float_above(low: float, *, inclusive: bool = False, unit: str = "") -> Callable[[str], float]:
+    """An argparse type: a finite number ``> low`` (``>= low`` when ``inclusive``)."""
+    relation = ">=" if inclusive else ">"
+    suffix = f" {unit}" if unit else ""
+
+    def parse(text: str) -> float:
+        value = finite_float(text)
+        if value < low or (value == low and not inclusive):
+            msg = f"must be {relation} {low:g}{suffix}, got {text!r}"
+            raise argparse.ArgumentTypeError(msg)
+        return value
+
+    return parse
