@@ -136,6 +136,24 @@ def test_estimates_arrive_on_sim_time_from_a_played_bag(
     assert errors[len(errors) // 2] < 0.5
 
 
+def test_ctrl_c_during_the_delay_stops_play_before_any_message(tmp_path: Path) -> None:
+    from fpj_recording.bag.synthetic import generate_weld, write_weld_bag
+    from fpj_recording.bag.writer import WeldBagConfig
+
+    bag = write_weld_bag(generate_weld(), WeldBagConfig(tmp_path)).path
+    play = subprocess.Popen(
+        [_executable("fpj_tools", "fpj-bag"), "play", str(bag), "--delay", "60"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+    )
+    assert play.stdout is not None
+    assert b"playing in 60 s" in play.stdout.readline()  # in the delay, the handler is set
+    play.send_signal(signal.SIGINT)
+    out, err = play.communicate(timeout=15)  # not the 60 s
+    assert play.returncode == 0, err.decode()
+    assert b"interrupted at 0.000 s after 0 messages" in out and b"Traceback" not in err
+
+
 def test_ctrl_c_stops_play_cleanly(tmp_path: Path) -> None:
     from fpj_recording.bag.synthetic import generate_weld, write_weld_bag
     from fpj_recording.bag.writer import WeldBagConfig

@@ -154,9 +154,13 @@ def _play(
             for topic, cls in classes.items()
         }
         pub_clock = node.create_publisher(Clock, topics.CLOCK, qos.CLOCK)
+        if wait and any(p.get_subscription_count() == 0 for p in pubs.values()):
+            print("fpj-bag: waiting for a subscriber on every topic (Ctrl-C stops)", flush=True)
         while wait and any(p.get_subscription_count() == 0 for p in pubs.values()):
             if stop.wait(0.05):
                 raise KeyboardInterrupt
+        if delay > 0.0:
+            print(f"fpj-bag: publishers up, playing in {delay:g} s (Ctrl-C stops)", flush=True)
         if stop.wait(delay):
             raise KeyboardInterrupt
         pace = "as fast as possible" if config.as_fast_as_possible else f"at rate {config.rate:g}"
