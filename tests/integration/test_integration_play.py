@@ -136,39 +136,39 @@ def test_estimates_arrive_on_sim_time_from_a_played_bag(
     assert errors[len(errors) // 2] < 0.5
 
 
-def test_ctrl_c_during_the_delay_stops_play_before_any_message(tmp_path: Path) -> None:
+def _play_synthetic_weld(tmp_path: Path, delay_s: float) -> subprocess.Popen[bytes]:
+    """``fpj-bag play`` of a synthetic 12 s weld with ``--delay``, after its first line."""
     from fpj_recording.bag.synthetic import generate_weld, write_weld_bag
     from fpj_recording.bag.writer import WeldBagConfig
 
     bag = write_weld_bag(generate_weld(), WeldBagConfig(tmp_path)).path
     play = subprocess.Popen(
-        [_executable("fpj_tools", "fpj-bag"), "play", str(bag), "--delay", "60"],
+        [_executable("fpj_tools", "fpj-bag"), "play", str(bag), "--delay", f"{delay_s:g}"],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
     )
     assert play.stdout is not None
-    assert b"playing in 60 s" in play.stdout.readline()  # in the delay, the handler is set
-    play.send_signal(signal.SIGINT)
-    out, err = play.communicate(timeout=15)  # not the 60 s
-    assert play.returncode == 0, err.decode()
-    assert b"interrupted at 0.000 s after 0 messages" in out and b"Traceback" not in err
+    expected = f"playing in {delay_s:g} s" if delay_s > 0 else "playing"
+    assert expected.encode() in play.stdout.readline()  # imports done, publishers up
+    return play
 
 
-def test_ctrl_c_stops_play_cleanly(tmp_path: Path) -> None:
-    from fpj_recording.bag.synthetic import generate_weld, write_weld_bag
-    from fpj_recording.bag.writer import WeldBagConfig
-
-    bag = write_weld_bag(generate_weld(), WeldBagConfig(tmp_path)).path
-    play = subprocess.Popen(
-        [_executable("fpj_tools", "fpj-bag"), "play", str(bag), "--delay", "0"],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-    )
-    assert play.stdout is not None
-    assert b"playing" in play.stdout.readline()  # started (imports done, publishers up)
-    time.sleep(1.0)
-    assert play.poll() is None  # a 12 s weld at rate 1
+def _interrupt(play: subprocess.Popen[bytes]) -> bytes:
+    """Ctrl-C; the process must end in 15 s with exit 0 and no traceback. Its stdout."""
     play.send_signal(signal.SIGINT)
     out, err = play.communicate(timeout=15)
     assert play.returncode == 0, err.decode()
-    assert b"interrupted" in out and b"Traceback" not in err
+    assert b"Traceback" not in err
+    return out
+
+
+def test_ctrl_c_during_the_delay_stops_play_before_any_message(tmp_path: Path) -> None:
+    play = _play_synthetic_weld(tmp_path, 60.0)  # in the delay, the handler is set
+    assert b"interrupted at 0.000 s after 0 messages" in _interrupt(play)  # not after 60 s
+
+
+def test_ctrl_c_stops_play_cleanly(tmp_path: Path) -> None:
+    play = _play_synthetic_weld(tmp_path, 0.0)
+    time.sleep(1.0)
+    assert play.poll() is None  # a 12 s weld at rate 1
+    assert b"interrupted" in _interrupt(play)
