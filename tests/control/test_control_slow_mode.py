@@ -54,12 +54,21 @@ def _weld(slow_mode: bool, feed_rate_mm_min: float, disturbance_scale: float):
 
 
 @pytest.mark.slow  # four welds on the machine core, ~10 s
-@pytest.mark.parametrize("feed_rate_mm_min", [450.0, 600.0])
-def test_the_slow_mode_removes_the_offset_eq7_leaves(feed_rate_mm_min: float) -> None:
+@pytest.mark.parametrize(
+    ("feed_rate_mm_min", "eq7_offset_min_k"),
+    # measured +0.75 / +0.46 K (compare_slow_mode.py); on the plant before the steeper
+    # friction law both were +0.71 K and the bound 0.5 K at both
+    [(450.0, 0.5), (600.0, 0.35)],
+)
+def test_the_slow_mode_removes_the_offset_eq7_leaves(
+    feed_rate_mm_min: float, eq7_offset_min_k: float
+) -> None:
     _, eq7_mean, _ = _weld(False, feed_rate_mm_min, 0.0)
     trace, mean, _ = _weld(True, feed_rate_mm_min, 0.0)
-    assert eq7_mean > 0.35  # the limitation: the first-order model lets T_F settle from above
+    # the limitation: the first-order model lets T_F settle from above
+    assert eq7_mean > eq7_offset_min_k
     assert abs(mean) < 0.2
+    assert abs(mean) < 0.25 * eq7_mean  # the slow mode removes at least three quarters of it
     assert trace.final_phase.name == "DONE"
 
 
