@@ -111,6 +111,30 @@ def test_a_file_that_is_no_profile_is_refused_in_one_line(
     assert "\n" not in str(info.value)
 
 
+def test_a_profile_that_is_not_utf8_is_refused_in_one_line(tmp_path: Path) -> None:
+    path = tmp_path / "latin1.yaml"
+    path.write_bytes(HELLER.read_bytes() + "# Schwei\u00dfmaschine\n".encode("latin-1"))
+    with pytest.raises(MachineProfileError, match="is not UTF-8 text") as info:
+        load_machine_profile(path)
+    assert "\n" not in str(info.value)
+
+
+def test_a_profile_is_parsed_once_per_content_and_anew_when_edited(tmp_path: Path) -> None:
+    path = write_profile(tmp_path, **NARROW)
+    first = load_machine_profile(path)
+    assert load_machine_profile(path) is first  # the same content: parsed once
+    # the same length, another value: the file is read every time, the new limit holds
+    text = path.read_text()
+    assert "spindle_speed_max_rpm: 1000.0" in text
+    path.write_text(text.replace("spindle_speed_max_rpm: 1000.0", "spindle_speed_max_rpm: 900.00"))
+    edited = load_machine_profile(path)
+    assert edited.spindle_speed_max_rpm == 900.0
+    assert first.spindle_speed_max_rpm == 1000.0
+    path.write_text("limits: [1, 2\n")
+    with pytest.raises(MachineProfileError, match="is not valid YAML"):
+        load_machine_profile(path)  # a broken edit is refused, not served from the cache
+
+
 @pytest.mark.parametrize(
     ("given", "match"),
     [

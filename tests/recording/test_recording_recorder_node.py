@@ -116,6 +116,40 @@ def test_records_one_weld_with_all_messages(
     assert recorder.recording.dropped == 0
 
 
+def test_a_finished_bag_closes_at_its_close_delay_not_at_the_next_flush(
+    ros_context: Any,
+    executor: Any,
+    spin: Any,
+    tmp_path: Path,
+) -> None:
+    recorder = WeldRecorder(
+        context=ros_context,
+        parameter_overrides=[
+            Parameter("output_dir", value=str(tmp_path)),
+            Parameter("discovery_period_s", value=0.05),
+            Parameter("flush_interval_s", value=60.0),  # the flush timer would close at 60 s
+            Parameter("close_delay_s", value=0.2),
+        ],
+    )
+    script = rclpy.create_node("script_close", context=ros_context)
+    executor.add_node(recorder)
+    executor.add_node(script)
+    pub = script.create_publisher(WeldStatus, topics.WELD_STATUS, qos.STATUS)
+    assert spin(executor, lambda: pub.get_subscription_count() >= 1)
+    pub.publish(_status("w-close", WeldStatus.PHASE_PLUNGE))
+    assert spin(executor, lambda: recorder.recording.writer is not None, timeout_s=5.0)
+    pub.publish(_status("w-close", WeldStatus.PHASE_DONE))
+    assert spin(executor, lambda: len(recorder.closed_bags) == 1, timeout_s=10.0)
+    with WeldBagReader(Path(recorder.closed_bags[0])) as reader:
+        assert reader.complete
+        assert reader.outcome is not None and reader.outcome["phase"] == "DONE"
+    # the next weld gets its own bag and its own timer
+    pub.publish(_status("w-close-2", WeldStatus.PHASE_PLUNGE))
+    assert spin(executor, lambda: recorder.recording.writer is not None, timeout_s=5.0)
+    pub.publish(_status("w-close-2", WeldStatus.PHASE_ABORTED))
+    assert spin(executor, lambda: len(recorder.closed_bags) == 2, timeout_s=10.0)
+
+
 def test_unwritable_output_logs_and_keeps_running(
     ros_context: Any,
     executor: Any,

@@ -177,10 +177,25 @@ def load_machine_profile(name_or_path: str | Path = DEFAULT_MACHINE) -> MachineP
     """
     path = machine_profile_path(str(name_or_path))
     try:
-        doc = yaml.safe_load(path.read_text(encoding="utf-8"))
+        text = path.read_text(encoding="utf-8")
     except OSError as exc:
         msg = f"cannot read machine profile {path}: {exc.strerror or exc}"
         raise MachineProfileError(msg) from None
+    except UnicodeDecodeError as exc:
+        msg = f"machine profile {path} is not UTF-8 text (byte {exc.start})"
+        raise MachineProfileError(msg) from None
+    return _parse_profile(text, path)
+
+
+@functools.lru_cache(maxsize=32)
+def _parse_profile(text: str, path: Path) -> MachineProfile:
+    """The profile in ``text`` (the file's whole content, so an edited file is parsed anew).
+
+    Every node of a graph and every job check read the same file; parsing it once per
+    content keeps a weld's start from parsing it dozens of times. Errors are not cached.
+    """
+    try:
+        doc = yaml.safe_load(text)
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f" (line {mark.line + 1})" if mark is not None else ""

@@ -130,10 +130,11 @@ class WeldRecorder(Node):
         #: the last :class:`BagState` of every weld seen
         self.bag_states: dict[str, BagState] = {}
         self._subs: dict[str, Any] = {}
-        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._close_timer: Any = None
         period = float(self.get_parameter("discovery_period_s").value)
-        self.create_timer(period, self.discover, clock=steady)
-        self.create_timer(config.flush_interval_s, self._on_wall_timer, clock=steady)
+        self.create_timer(period, self.discover, clock=self._steady)
+        self.create_timer(config.flush_interval_s, self._on_wall_timer, clock=self._steady)
         self.discover()
 
     @staticmethod
@@ -210,8 +211,29 @@ class WeldRecorder(Node):
                 outcome = {"phase": PHASE_NAMES[status.phase], "message": status.message}
                 outcome.update({k: int(getattr(status, k)) for k in COUNTERS})
                 self.recording.finished(outcome, log_time_ns=now_ns)
+                self._close_when_due()
 
         return on_message
+
+    def _close_when_due(self) -> None:
+        """Close the finished weld's bag at its deadline, with a one-shot wall timer.
+
+        Without it the bag would close at the next flush, up to ``flush_interval_s`` later;
+        the flush timer still closes it should this timer be late.
+        """
+        delay_s = self.recording.config.close_delay_s
+        if self._close_timer is not None or self.recording.writer is None or delay_s <= 0.0:
+            return
+
+        def fire() -> None:
+            timer, self._close_timer = self._close_timer, None
+            if timer is not None:
+                self.destroy_timer(timer)
+            self._on_wall_timer()
+
+        # a little after the deadline: the timer's steady clock and the recording's clock
+        # are both monotonic but not read at the same instant
+        self._close_timer = self.create_timer(delay_s + 0.005, fire, clock=self._steady)
 
     def _on_state(self, state: BagState) -> None:
         self.bag_states[state.weld_id] = state

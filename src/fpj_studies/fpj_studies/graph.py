@@ -293,9 +293,27 @@ class InProcessGraph:
         if not self.spin_until(ready, timeout_s):
             msg = f"the recorder did not subscribe to {sorted(wanted)} within {timeout_s} s"
             raise GraphError(msg)
-        # let discovery match the recorder's readers with every writer before the weld
-        until = time.monotonic() + 0.3
-        self.spin_until(lambda: time.monotonic() > until, 1.0)
+        # both halves of discovery: every writer of a weld topic has matched every reader the
+        # graph knows of it, and every reader of the recorder every writer (a message sent
+        # before its reader is matched is not in the bag)
+        node = self._client_node
+        writers = [
+            pub for n in self.nodes for pub in n.publishers if pub.topic_name in topics.WELD_TOPICS
+        ]
+        readers = [sub for sub in recorder._subs.values() if sub is not None]
+
+        def matched() -> bool:
+            return all(
+                pub.get_subscription_count() >= node.count_subscribers(pub.topic_name)
+                for pub in writers
+            ) and all(
+                sub.get_publisher_count() >= node.count_publishers(sub.topic_name)
+                for sub in readers
+            )
+
+        if not self.spin_until(matched, timeout_s):
+            msg = f"the weld topics' writers and the recorder did not match within {timeout_s} s"
+            raise GraphError(msg)
 
     def run_weld(
         self, job: WeldJobSpec, *, progress: Callable[[Progress], None] | None = None
