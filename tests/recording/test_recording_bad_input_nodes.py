@@ -40,18 +40,10 @@ def _status(weld_id: str, phase: int) -> WeldStatus:
 
 
 def test_recorder_goes_on_after_a_weld_it_cannot_name(
-    ros_context: Any, executor: Any, spin: Any, tmp_path: Path
+    ros_context: Any, executor: Any, spin: Any, make_recorder: Any, tmp_path: Path
 ) -> None:
-    recorder = WeldRecorder(
-        context=ros_context,
-        parameter_overrides=[
-            Parameter("output_dir", value=str(tmp_path)),
-            Parameter("discovery_period_s", value=0.05),
-            Parameter("close_delay_s", value=0.0),
-        ],
-    )
+    recorder = make_recorder(tmp_path, close_delay_s=0.0)
     script = rclpy.create_node("bad_id_script", context=ros_context)
-    executor.add_node(recorder)
     executor.add_node(script)
     reports: list[Any] = []
     script.create_subscription(

@@ -43,19 +43,11 @@ def test_records_one_weld_with_all_messages(
     ros_context: Any,
     executor: Any,
     spin: Any,
+    make_recorder: Any,
     tmp_path: Path,
 ) -> None:
-    recorder = WeldRecorder(
-        context=ros_context,
-        parameter_overrides=[
-            Parameter("output_dir", value=str(tmp_path)),
-            Parameter("discovery_period_s", value=0.05),
-            Parameter("use_sim_time", value=True),
-            Parameter("close_delay_s", value=3.0),
-        ],
-    )
+    recorder = make_recorder(tmp_path, use_sim_time=True, close_delay_s=3.0)
     script = rclpy.create_node("script", context=ros_context)
-    executor.add_node(recorder)
     executor.add_node(script)
     clock = script.create_publisher(Clock, topics.CLOCK, qos.CLOCK)
     pubs = {
@@ -120,19 +112,12 @@ def test_a_finished_bag_closes_at_its_close_delay_not_at_the_next_flush(
     ros_context: Any,
     executor: Any,
     spin: Any,
+    make_recorder: Any,
     tmp_path: Path,
 ) -> None:
-    recorder = WeldRecorder(
-        context=ros_context,
-        parameter_overrides=[
-            Parameter("output_dir", value=str(tmp_path)),
-            Parameter("discovery_period_s", value=0.05),
-            Parameter("flush_interval_s", value=60.0),  # the flush timer would close at 60 s
-            Parameter("close_delay_s", value=0.2),
-        ],
-    )
+    # the flush timer alone would close the bag 60 s after its status
+    recorder = make_recorder(tmp_path, flush_interval_s=60.0, close_delay_s=0.2)
     script = rclpy.create_node("script_close", context=ros_context)
-    executor.add_node(recorder)
     executor.add_node(script)
     pub = script.create_publisher(WeldStatus, topics.WELD_STATUS, qos.STATUS)
     assert spin(executor, lambda: pub.get_subscription_count() >= 1)
