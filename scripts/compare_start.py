@@ -1,0 +1,96 @@
+"""The paper profile's start on the simulated machine: dwell and start speed (docs/sim.md).
+
+Usage (in the workspace, ``source scripts/env.sh``)::
+
+    python scripts/compare_start.py
+
+Section 6.1 of the paper reports "a significant initial overshoot" in all experiments, and an
+"uncontrolled plunging of the tool" at 150 mm/min with the start speed of 500 1/min. The paper
+does not say how long the tool turned at n_start before the feed started (force control from
+the placement on, the temperature MPC from the feed start). This script runs the paper profile
+through the in-process ROS graph (PE-HD / 6082, seed 0, 200 mm):
+
+- 450 mm/min / 240 degC with the machine's ``dwell_s`` (force near F_set this long before the
+  feed) at 1 (the default), 3, 5 and 8 s;
+- 150 mm/min / 240 degC with n_start = 500 and 200 1/min (dwell 1 s).
+
+Per weld it prints T_F at the feed start, the highest T_F over the first 60 mm (the overshoot
+window before the paper's stationary window), the mean and sigma of T_F over 60-190 mm and the
+deepest plunge depth. About a minute.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from fpj_common.jobs import WeldJobSpec
+from fpj_recording.bag.analysis import load_weld_series
+from fpj_recording.bag.reader import WeldBagReader
+from fpj_studies.graph import GraphOptions, InProcessGraph
+
+SETPOINT_C = 240.0
+#: (feed rate mm/min, n_start 1/min, dwell s)
+CASES = (
+    (450.0, 500.0, 1.0),
+    (450.0, 500.0, 3.0),
+    (450.0, 500.0, 5.0),
+    (450.0, 500.0, 8.0),
+    (150.0, 500.0, 1.0),
+    (150.0, 200.0, 1.0),
+)
+
+
+def run_case(feed_mm_min: float, n_start_rpm: float, dwell_s: float, out: Path) -> str:
+    """One weld of the paper profile; its line of the table."""
+    job = WeldJobSpec(
+        weld_id=f"start-v{feed_mm_min:g}-n{n_start_rpm:g}-d{dwell_s:g}",
+        material="pehd_6082",
+        feed_rate_mm_min=feed_mm_min,
+        temperature_setpoint_c=SETPOINT_C,
+        n_start_rpm=n_start_rpm,
+        seam_length_mm=200.0,
+        seed=0,
+    )
+    options = GraphOptions(
+        output_dir=out,
+        domain_id=int(os.environ.get("ROS_DOMAIN_ID", "0")),
+        controller_profile="paper",
+        machine={"dwell_s": dwell_s},
+    )
+    with InProcessGraph(options) as graph:
+        run = graph.run_weld(job)
+    assert run.bag_path is not None
+    with WeldBagReader(run.bag_path) as reader:
+        series = load_weld_series(reader)
+    x_mm = np.interp(series.tool_temperature_t_s, series.axis_t_s, series.seam_position_mm)
+    t_c = series.tool_temperature_c
+    fed = x_mm > 0.01
+    first = int(np.argmax(fed))
+    start = fed & (x_mm < 60.0)
+    window = (x_mm >= 60.0) & (x_mm <= 190.0)
+    return (
+        f"{feed_mm_min:6.0f} {n_start_rpm:7.0f} {dwell_s:5.1f} {run.phase:>7} "
+        f"{t_c[first]:9.1f} {t_c[start].max() - SETPOINT_C:+11.1f} "
+        f"{t_c[window].mean() - SETPOINT_C:+9.2f} {t_c[window].std():6.2f} "
+        f"{series.plunge_depth_mm.max():8.3f}"
+    )
+
+
+def main() -> int:
+    """Print one line per case; 0 on success."""
+    out = Path(tempfile.mkdtemp(prefix="fpj-start-"))
+    print("paper profile, PE-HD / 6082, T_set 240 degC, seed 0; T_F in degC, errors in K")
+    print("v mm/min n_start dwell   phase T_F@feed max-T_set(0-60) mean-T_set  sigma depth mm")
+    for feed, n_start, dwell in CASES:
+        print(run_case(feed, n_start, dwell, out), flush=True)
+    print(f"bags in {out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
