@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections import Counter
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -147,6 +148,10 @@ class WeldRun:
 def _overrides(defaults: ParamValues, extra: ParamValues) -> list[Parameter]:
     values = {**defaults, **extra}
     return [Parameter(name, value=value) for name, value in values.items()]
+
+
+#: wall time discovery settles after every endpoint is matched, before a weld starts, s
+_SETTLE_S = 0.3
 
 
 class InProcessGraph:
@@ -293,27 +298,40 @@ class InProcessGraph:
         if not self.spin_until(ready, timeout_s):
             msg = f"the recorder did not subscribe to {sorted(wanted)} within {timeout_s} s"
             raise GraphError(msg)
-        # both halves of discovery: every writer of a weld topic has matched every reader the
-        # graph knows of it, and every reader of the recorder every writer (a message sent
-        # before its reader is matched is not in the bag)
-        node = self._client_node
-        writers = [
-            pub for n in self.nodes for pub in n.publishers if pub.topic_name in topics.WELD_TOPICS
-        ]
-        readers = [sub for sub in recorder._subs.values() if sub is not None]
+        # both halves of discovery, counted from this process's own endpoints (the graph
+        # cache of rmw may lag behind them): every writer has matched every reader of its
+        # topic in the graph, every reader every writer (a message sent before its reader is
+        # matched is lost to that reader, be it the recorder or a node)
+        writers = [pub for n in self.nodes for pub in n.publishers]
+        readers = [sub for n in self.nodes for sub in n.subscriptions]
+        n_writers = Counter(pub.topic_name for pub in writers)
+        n_readers = Counter(sub.topic_name for sub in readers)
 
         def matched() -> bool:
             return all(
-                pub.get_subscription_count() >= node.count_subscribers(pub.topic_name)
-                for pub in writers
-            ) and all(
-                sub.get_publisher_count() >= node.count_publishers(sub.topic_name)
-                for sub in readers
-            )
+                pub.get_subscription_count() >= n_readers[pub.topic_name] for pub in writers
+            ) and all(sub.get_publisher_count() >= n_writers[sub.topic_name] for sub in readers)
 
         if not self.spin_until(matched, timeout_s):
-            msg = f"the weld topics' writers and the recorder did not match within {timeout_s} s"
+            late = sorted(
+                {
+                    p.topic_name
+                    for p in writers
+                    if p.get_subscription_count() < n_readers[p.topic_name]
+                }
+                | {
+                    s.topic_name
+                    for s in readers
+                    if s.get_publisher_count() < n_writers[s.topic_name]
+                }
+            )
+            msg = f"discovery did not match the graph's endpoints within {timeout_s} s: {late}"
             raise GraphError(msg)
+        # matched is not enough: without the settle time, 2 of 3 runs of
+        # tests/tools/test_tools_replay.py saw the live temperature MPC take another set-point
+        # in its first steps than its replay from the bag (a late first delivery)
+        until = time.monotonic() + _SETTLE_S
+        self.spin_until(lambda: time.monotonic() > until, 2 * _SETTLE_S)
 
     def run_weld(
         self, job: WeldJobSpec, *, progress: Callable[[Progress], None] | None = None

@@ -26,6 +26,8 @@ from .errors import BagConfigError, EmptyWindowError, MissingTopicError, Unknown
 from .typestore import WELD_TOPIC_TYPES
 
 if TYPE_CHECKING:
+    from collections.abc import Sequence
+
     from numpy.typing import NDArray
 
     from .memory import MemoryWeldLog
@@ -135,12 +137,12 @@ def _check_type(reader: WeldLog, topic: str) -> bool:
 
 
 def _block_samples(
-    reader: WeldLog, topic: str, fields: tuple[str, ...]
+    decoded: Sequence[Any], fields: tuple[str, ...]
 ) -> tuple[NDArray[np.float64], list[NDArray[np.float64]]]:
-    """Sample times (stamp + i * sample_period_s) and values of a block topic."""
+    """Sample times (stamp + i * sample_period_s) and values of a block topic's messages."""
     times: list[NDArray[np.float64]] = []
     values: list[list[NDArray[np.float64]]] = [[] for _ in fields]
-    for _, msg in reader.decoded(topic):
+    for msg in decoded:
         arrays = [np.asarray(getattr(msg, name), dtype=np.float64) for name in fields]
         n = len(arrays[0])
         times.append(_seconds(msg.header.stamp) + msg.sample_period_s * np.arange(n))
@@ -152,10 +154,9 @@ def _block_samples(
 
 
 def _scalar_series(
-    reader: WeldLog, topic: str, fields: tuple[str, ...]
-) -> tuple[NDArray[np.float64], list[NDArray[np.float64]], list[Any]]:
-    """Header times, scalar field arrays and the decoded messages of a topic."""
-    decoded = [msg for _, msg in reader.decoded(topic)]
+    decoded: Sequence[Any], fields: tuple[str, ...]
+) -> tuple[NDArray[np.float64], list[NDArray[np.float64]], Sequence[Any]]:
+    """Header times and scalar field arrays of a topic's messages, and the messages."""
     t_s = np.array([_seconds(m.header.stamp) for m in decoded], dtype=np.float64)
     arrays = [np.array([float(getattr(m, f)) for m in decoded], dtype=np.float64) for f in fields]
     return t_s, arrays, decoded
@@ -172,9 +173,11 @@ def load_weld_series(reader: WeldLog) -> WeldSeries:
         msg = f"{reader.path}: no {topics.AXIS_STATE} messages (seam position unknown)"
         raise MissingTopicError(msg)
     present = {topic: _check_type(reader, topic) for topic in WELD_TOPIC_TYPES}
+    # one pass over the bag for every topic (a pass per topic re-reads every chunk)
+    by_topic = reader.decoded_topics(topic for topic, ok in present.items() if ok)
+    msgs = {topic: [msg for _, msg in items] for topic, items in by_topic.items()}
     axis_t, (phase, x, speed, depth, feed, length), _ = _scalar_series(
-        reader,
-        topics.AXIS_STATE,
+        msgs[topics.AXIS_STATE],
         (
             "phase",
             "seam_position_mm",
@@ -200,15 +203,15 @@ def load_weld_series(reader: WeldLog) -> WeldSeries:
     )
     if present[topics.TOOL_TEMPERATURE]:
         series.tool_temperature_t_s, (series.tool_temperature_c,) = _block_samples(
-            reader, topics.TOOL_TEMPERATURE, ("temperature_c",)
+            msgs[topics.TOOL_TEMPERATURE], ("temperature_c",)
         )
     if present[topics.FORCE_TORQUE]:
         series.axial_force_t_s, (series.axial_force_n, series.torque_nm) = _block_samples(
-            reader, topics.FORCE_TORQUE, ("axial_force_n", "torque_nm")
+            msgs[topics.FORCE_TORQUE], ("axial_force_n", "torque_nm")
         )
     if present[topics.WELD_STATUS]:
         series.status_t_s, (series.status_phase,), decoded = _scalar_series(
-            reader, topics.WELD_STATUS, ("phase",)
+            msgs[topics.WELD_STATUS], ("phase",)
         )
         last = decoded[-1]
         # a bag from before a counter existed holds no such field: 0
@@ -220,8 +223,7 @@ def load_weld_series(reader: WeldLog) -> WeldSeries:
                 series.weld_id = str(last.weld_id)
     if present[topics.THERMAL_ESTIMATE]:
         series.thermal_t_s, (valid, tj, peak, melt), decoded = _scalar_series(
-            reader,
-            topics.THERMAL_ESTIMATE,
+            msgs[topics.THERMAL_ESTIMATE],
             (
                 "valid",
                 "joining_temperature_c",
@@ -244,13 +246,13 @@ def load_weld_series(reader: WeldLog) -> WeldSeries:
         (topics.FORCE_SETPOINT, "force_setpoint"),
     ):
         if present[topic]:
-            t_s, (value,), _ = _scalar_series(reader, topic, ("value",))
+            t_s, (value,), _ = _scalar_series(msgs[topic], ("value",))
             setattr(series, f"{attr}_t_s", t_s)
             setattr(series, f"{attr}_{'c' if attr.startswith('temp') else 'n'}", value)
     for controller, topic in CONTROLLERS.items():
         if present[topic]:
             t_s, (solve, active, fallback, setpoint), _ = _scalar_series(
-                reader, topic, ("solve_time_ms", "active", "fallback", "setpoint")
+                msgs[topic], ("solve_time_ms", "active", "fallback", "setpoint")
             )
             series.controllers[controller] = ControllerSeries(
                 t_s, solve, active.astype(bool), fallback.astype(bool), setpoint

@@ -1,16 +1,16 @@
 """A weld's messages kept in memory: what its bag would hold, for studies that keep no bag.
 
 :class:`MemoryWeldLog` answers the part of :class:`~.reader.WeldBagReader` that
-:func:`~.analysis.load_weld_series` reads (``topics``, ``decoded``, ``job``, ``weld_id``,
-``complete``, ``path``), from messages handed to :meth:`MemoryWeldLog.add` in the order they
-were published. A ``--no-bags`` study gives it the machine's sensor, axis and status
+:func:`~.analysis.load_weld_series` reads (``topics``, ``decoded``, ``decoded_topics``, ``job``,
+``weld_id``, ``complete``, ``path``), from messages handed to :meth:`MemoryWeldLog.add` in the
+order they were published. A ``--no-bags`` study gives it the machine's sensor, axis and status
 messages as the in-process graph publishes them, so its KPIs come from the same messages a
 bag would have recorded, without a recorder or a file.
 """
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 from typing import Any
 
 from fpj_common import topics
@@ -56,6 +56,10 @@ class MemoryWeldLog:
     def decoded(self, topic: str) -> Iterator[tuple[int, Any]]:
         """(log time ns, message) of ``topic`` in publishing order."""
         yield from self._messages.get(topic, ())
+
+    def decoded_topics(self, topics: Iterable[str]) -> dict[str, list[tuple[int, Any]]]:
+        """(log time ns, message) per topic in publishing order (an empty list if none)."""
+        return {topic: list(self._messages.get(topic, ())) for topic in dict.fromkeys(topics)}
 
     @property
     def message_count(self) -> int:

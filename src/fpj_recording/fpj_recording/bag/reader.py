@@ -491,6 +491,18 @@ class WeldBagReader:
         for message in self.messages([topic]):
             yield message.log_time_ns, self.decode(message)
 
+    def decoded_topics(self, topics: Iterable[str]) -> dict[str, list[tuple[int, Any]]]:
+        """(log time ns, decoded message) per topic, of several topics in one pass over the bag.
+
+        Each topic's list is in the order :meth:`decoded` gives; a topic without messages maps
+        to an empty list.
+        """
+        wanted = list(dict.fromkeys(topics))
+        out: dict[str, list[tuple[int, Any]]] = {topic: [] for topic in wanted}
+        for message in self.messages(wanted):
+            out[message.topic].append((message.log_time_ns, self.decode(message)))
+        return out
+
     def close(self) -> None:
         """Close the bag's reader and remove temporary files (the rolled-back sqlite3 copy)."""
         if self._reader is not None:
