@@ -328,8 +328,8 @@ class InProcessGraph:
             msg = f"discovery did not match the graph's endpoints within {timeout_s} s: {late}"
             raise GraphError(msg)
         # matched is not enough: without the settle time, 2 of 3 runs of
-        # tests/tools/test_tools_replay.py saw the live temperature MPC take another set-point
-        # in its first steps than its replay from the bag (a late first delivery)
+        # tests/tools/test_tools_replay.py replayed the temperature MPC's first steps from the
+        # bag with another set-point than the live run had
         until = time.monotonic() + _SETTLE_S
         self.spin_until(lambda: time.monotonic() > until, 2 * _SETTLE_S)
 
