@@ -23,6 +23,7 @@ def test_campaign_rows_on_two_workers(tmp_path: Path) -> None:
     ]
     for result in results:
         assert result.phase == "DONE", result.message
+        assert result.goals["recorded"]  # every message the machine published is in the bag
         assert Path(result.bag).is_dir()
         assert Path(result.bag).parent == tmp_path / "bags" / result.profile
     md, csv_path = write_tables(results, tmp_path)

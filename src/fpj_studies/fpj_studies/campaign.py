@@ -36,6 +36,7 @@ from fpj_studies.checks import (
     RUNOUT_SIGMA_FACTOR,
     clamped_commands,
     kpi_checks,
+    recording_check,
     runout_sigma_ratio,
 )
 from fpj_studies.engine import EngineOptions, WeldEngine
@@ -223,11 +224,14 @@ def run_row(
     names = ("t", "t_std", "t_1s", "t_max", "f", "f_std", "f_rev", "tj", "melt")
     kpis: dict[str, Any] = dict.fromkeys(names, nan)
     clamps = 0
-    goals = dict.fromkeys(("temperature", "force", "sigma_force", "clamps", "phases"), False)
+    goals = dict.fromkeys(
+        ("temperature", "force", "sigma_force", "clamps", "phases", "recorded"), False
+    )
     try:
         assert run.bag_path is not None
         with WeldBagReader(run.bag_path) as reader:
             series = load_weld_series(reader)
+            recorded = {summary.topic: summary.count for summary in reader.topics.values()}
         report = weld_report(series)
         t_1s, t_max = temperature_spread(series)
         kpis = {
@@ -243,6 +247,9 @@ def run_row(
         }
         clamps = int(clamped_commands(report))
         goals = {name: check.ok for name, check in kpi_checks(report).items()}
+        # every message the machine published for the weld is in its bag (else the KPIs
+        # would come from part of the weld)
+        goals["recorded"] = recording_check(run.published, recorded).ok
     except BagError:
         pass  # an aborted weld may have no stationary window: the row shows NaN
     return RowResult(
@@ -508,7 +515,8 @@ def write_tables(results: Sequence[RowResult], output_dir: Path) -> tuple[Path, 
         "",
         f"{met} of {len(ours)} fpj welds meet every goal (|T̄_F − T_set| ≤ 2 K on Table 4 and "
         f"≤ 3 K on Tables 5–6, |F̄_a − F_set| ≤ {FORCE_GOAL_N:g} N, σ_F ≤ "
-        f"{RUNOUT_SIGMA_FACTOR:g}·σ_runout, no clamp, weld DONE).",
+        f"{RUNOUT_SIGMA_FACTOR:g}·σ_runout, no clamp, weld DONE, every message the machine "
+        "published in the bag).",
         "",
         *summary_lines(results),
         "",

@@ -327,9 +327,9 @@ class InProcessGraph:
             )
             msg = f"discovery did not match the graph's endpoints within {timeout_s} s: {late}"
             raise GraphError(msg)
-        # matched is not enough: without the settle time, 2 of 3 runs of
-        # tests/tools/test_tools_replay.py replayed the temperature MPC's first steps from the
-        # bag with another set-point than the live run had
+        # matched is not enough: without the settle time, 10 of 13 bags of an 80 mm weld
+        # lacked the first 0.15-0.8 s of the weld on every machine topic (the campaign's goal
+        # "recorded" and the replay test catch that)
         until = time.monotonic() + _SETTLE_S
         self.spin_until(lambda: time.monotonic() > until, 2 * _SETTLE_S)
 
