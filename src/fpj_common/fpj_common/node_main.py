@@ -38,6 +38,14 @@ def run_node(node_factory: Callable[[], Node], args: Sequence[str] | None = None
         if node is not None:
             raise  # not a refusal at start: a bug, keep its traceback
         refused = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+    except RuntimeError:
+        # rclpy's deferred SIGINT handler shuts the context down from another thread; when
+        # that lands while the executor builds its wait set, rclpy raises RCLError ("the
+        # given context is not valid", cf. ros2/ros2cli#854) instead of
+        # ExternalShutdownException. That is the shutdown asked for, not a crash; the same
+        # error while the context is still valid is one, and keeps its traceback.
+        if rclpy.ok():
+            raise
     finally:
         if node is not None:
             node.destroy_node()
