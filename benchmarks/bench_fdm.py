@@ -5,9 +5,11 @@ Prints, for PE-HD / EN AW-6082-T6 at T_F = 240 degC and 450 mm/min (t_sim = 3.33
 - one 10 Hz update of the online estimator (all material points in the footprint),
 - the paper's explicit Euler (eq. (24)-(25), dt = 1 ms) as the baseline,
 against a fine reference (same 50-cell grid, dt = 20 us; and a 200-cell grid, dt = 20 us).
+- the online estimator's update at 150 and 450 mm/min with the FDM step compiled (the
+  default, ``fdm_kernel``) and in NumPy (the reference it equals bit for bit).
 Ratios are against the baseline measured in this run. Not a test.
 
-Run: PYTHONPATH=fpj_thermal python benchmarks/bench_fdm.py
+Run: source scripts/env.sh && python benchmarks/bench_fdm.py
 """
 
 from __future__ import annotations
@@ -17,7 +19,12 @@ import time
 import numpy as np
 
 from fpj_thermal.core.estimator import ToolPassEstimator
-from fpj_thermal.core.fdm import ColumnModel, explicit_stability_number, paper_explicit_euler
+from fpj_thermal.core.fdm import (
+    ColumnModel,
+    SolverConfig,
+    explicit_stability_number,
+    paper_explicit_euler,
+)
 from fpj_thermal.core.materials import preset_stack
 from fpj_thermal.core.tool_pass import ToolPassModel, tool_pass_time_s
 
@@ -33,6 +40,25 @@ def best_of(fn, repeat: int = 7) -> float:
         fn()
         times.append(time.perf_counter() - t0)
     return min(times)
+
+
+def estimator_update_s(backend: str, feed: float) -> tuple[float, int]:
+    """Median wall time of a 10 Hz update over 30 s of a weld at ``feed``; points followed."""
+    est = ToolPassEstimator(
+        ToolPassModel(preset_stack("pehd_6082"), config=SolverConfig(backend=backend))
+    )
+    period, k, times, state = 1.0 / 220.0, 0, [], None
+    est.update(0.0, 0.0, feed)
+    for i in range(1, 300):
+        t = 0.1 * i
+        n = int(t / period) + 1
+        est.add_samples(k * period, period, 240.0 + 5.0 * np.sin(0.3 * np.arange(k, n) * period))
+        k = n
+        t0 = time.perf_counter()
+        state = est.update(t, feed / 60.0 * t, feed)
+        times.append(time.perf_counter() - t0)
+    assert state is not None
+    return float(np.median(times[100:])), state.columns
 
 
 def main() -> None:
@@ -133,6 +159,14 @@ def main() -> None:
     )
     balance = (res.stored_energy_j_m2[0] - res.heat_in_j_m2[0]) / res.heat_in_j_m2[0]
     print(f"energy balance of our pass: {balance:.2e}")
+    print()
+    for feed in (150.0, 450.0):
+        ref_s, points = estimator_update_s("numpy", feed)
+        cmp_s, _ = estimator_update_s("compiled", feed)
+        print(
+            f"estimator update at {feed:.0f} mm/min ({points} points): numpy {ref_s * 1e3:.2f} ms "
+            f"(baseline), compiled {cmp_s * 1e3:.2f} ms, ratio {cmp_s / ref_s:.2f}"
+        )
 
 
 if __name__ == "__main__":

@@ -11,3 +11,4 @@ tj_estimator:
     target_joining_temperature_c: .nan   # NaN: use the WeldJob's target / off
     target_melt_depth_mm: .nan
     publish_profile: true
+    fdm_backend: compiled          # Numba kernel; numpy: the reference (same results)

@@ -9,6 +9,7 @@ from fpj_common.jobs import target_problem
 from fpj_common.materials import get_combination
 from fpj_common.params import ParamSpec
 from fpj_thermal.core.estimator import EstimatorConfig
+from fpj_thermal.core.fdm import SolverConfig
 from fpj_thermal.core.materials import preset_stack
 from fpj_thermal.errors import ThermalError
 
@@ -24,6 +25,11 @@ PARAMS = (
     ParamSpec("target_joining_temperature_c", NAN, "T_J target (NaN: the job's / off)"),
     ParamSpec("target_melt_depth_mm", NAN, "melt-layer target, mm (NaN: the job's / off)"),
     ParamSpec("publish_profile", True, "publish the peak-temperature profile"),
+    ParamSpec(
+        "fdm_backend",
+        "compiled",
+        "FDM step: compiled (Numba kernel) or numpy (the reference); same results bit for bit",
+    ),
 )
 
 
@@ -49,4 +55,5 @@ def build(values: dict[str, Any]) -> dict[str, Any]:
         msg = f"{problem} (material {values['material']})"
         raise ThermalError(msg)
     EstimatorConfig(stale_after_s=values["stale_after_s"])
+    SolverConfig(backend=values["fdm_backend"])
     return dict(values)

@@ -20,6 +20,7 @@ from fpj_common.phases import WeldPhase
 from fpj_common.stamps import from_seconds, to_seconds
 from fpj_interfaces.msg import AxisState, Setpoint, ThermalEstimate, ToolTemperature, WeldStatus
 from fpj_thermal.core.estimator import EstimatorConfig, ToolPassEstimator
+from fpj_thermal.core.fdm import SolverConfig
 from fpj_thermal.core.feedforward import FeedForward
 from fpj_thermal.core.materials import preset_stack
 from fpj_thermal.core.tool_pass import ToolPassModel
@@ -66,7 +67,7 @@ class TjEstimatorNode(Node):
             latent_heat=p["latent_heat"],
             contact_resistance_m2k_w=p["contact_resistance_m2k_w"],
         )
-        self.pass_model = ToolPassModel(stack)
+        self.pass_model = ToolPassModel(stack, config=SolverConfig(backend=p["fdm_backend"]))
         cfg = EstimatorConfig(stale_after_s=p["stale_after_s"])
         self.estimator = ToolPassEstimator(self.pass_model, config=cfg)
         self.feedforward = FeedForward(self.pass_model)

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -32,6 +33,9 @@ from scipy.linalg.lapack import dgtsv as _gtsv
 from fpj_thermal.core.materials import LayerStack
 from fpj_thermal.errors import GridError
 
+if TYPE_CHECKING:
+    from fpj_thermal.core.fdm_kernel import KernelArgs
+
 FloatArray = NDArray[np.float64]
 
 #: TR-BDF2 stage fraction γ = 2 − √2
@@ -39,6 +43,9 @@ GAMMA = 2.0 - math.sqrt(2.0)
 #: fractions of a step at which a TR-BDF2 step needs the surface temperature
 STAGE_FRACTIONS = (0.0, GAMMA, 1.0)
 SCHEMES = ("trbdf2", "euler")
+#: "compiled": the Numba kernel of ``fdm_kernel`` (same arithmetic, one call per step);
+#: "numpy": the vectorised reference
+BACKENDS = ("compiled", "numpy")
 _H_SHIFT = 1e11  # J/m³, larger than the range of any H table
 
 
@@ -48,12 +55,15 @@ class SolverConfig:
 
     Attributes:
         scheme: ``"trbdf2"`` (default) or ``"euler"`` (implicit Euler).
+        backend: ``"compiled"`` (default, :mod:`fpj_thermal.core.fdm_kernel`) or ``"numpy"``
+            (the reference); both give the same results bit for bit.
         picard_iterations: linear solves per implicit stage (1 = properties lagged).
         table_step_k: spacing of the tabulated H(T), λ(T), K.
         table_range_c: range of the tables, degC (linear extrapolation beyond).
     """
 
     scheme: str = "trbdf2"
+    backend: str = "compiled"
     picard_iterations: int = 1
     table_step_k: float = 0.25
     table_range_c: tuple[float, float] = (-50.0, 900.0)
@@ -62,6 +72,9 @@ class SolverConfig:
         """Validate."""
         if self.scheme not in SCHEMES:
             msg = f"scheme must be one of {SCHEMES}, got {self.scheme!r}"
+            raise GridError(msg)
+        if self.backend not in BACKENDS:
+            msg = f"backend must be one of {BACKENDS}, got {self.backend!r}"
             raise GridError(msg)
         if not (isinstance(self.picard_iterations, int) and 1 <= self.picard_iterations <= 20):
             msg = f"picard_iterations must be an int in [1, 20], got {self.picard_iterations}"
@@ -143,6 +156,16 @@ class ColumnModel:
         self._shift = self.layer_of_cell * _H_SHIFT
         self._half_dz = 0.5 * self.dz_m
 
+    def kernel_arguments(self) -> KernelArgs:
+        """The grid and the tables as ``fdm_kernel.step_columns`` takes them."""
+        t_bottom = self.stack.bottom_temperature_c
+        return (
+            (self.dz_m, self._half_dz, self.face_resistance_m2k_w, self._offset, self._shift),
+            (self._h, self._dh, self._lam, self._dlam),
+            (self._t_lo, self._inv_step, self._step, int(self._n_t)),
+            (t_bottom is not None, float("nan") if t_bottom is None else float(t_bottom)),
+        )
+
     def _lookup(self, temperature_c: FloatArray) -> tuple[FloatArray, FloatArray]:
         x = (temperature_c - self._t_lo) * self._inv_step
         j = x.astype(np.int64)
@@ -175,7 +198,7 @@ class ColumnModel:
 
     def _cell_conductivity(self, temperature_c: FloatArray, cell: int) -> FloatArray:
         x = (temperature_c - self._t_lo) * self._inv_step
-        j = np.clip(x.astype(np.int64), 0, self._n_t - 2)
+        j = np.maximum(np.minimum(x.astype(np.int64), self._n_t - 2), 0)
         idx = j + self._offset[cell]
         out: FloatArray = self._lam[idx] + (x - j) * self._dlam[idx]
         return out
@@ -223,9 +246,43 @@ class FdmSolver:
     """One time step of the finite-volume model for a batch of columns."""
 
     def __init__(self, model: ColumnModel) -> None:
-        """Bind to ``model`` (its config selects the scheme)."""
+        """Bind to ``model`` (its config selects the scheme and the backend)."""
         self.model = model
         self.config = model.config
+        self._kernel_args: KernelArgs | None = None
+        if self.config.backend == "compiled":
+            try:
+                import fpj_thermal.core.fdm_kernel  # noqa: F401
+            except ImportError as exc:
+                msg = f"FDM backend 'compiled' needs Numba ({exc}); install it or use 'numpy'"
+                raise GridError(msg) from exc
+            self._kernel_args = model.kernel_arguments()
+            # load (or, the first time on a machine, compile) the kernel now, not in a step
+            self.step(model.initial_state(1), 1e-3, model.stack.initial_temperature_c)
+
+    def _step_compiled(
+        self, t_n: FloatArray, dt: FloatArray, surf: FloatArray, euler: bool
+    ) -> tuple[FloatArray, FloatArray]:
+        from fpj_thermal.core.fdm_kernel import step_columns
+
+        assert self._kernel_args is not None
+        model_args, tables, grid, bottom = self._kernel_args
+        t_new, heat = step_columns(
+            np.ascontiguousarray(t_n),
+            np.ascontiguousarray(dt),
+            np.ascontiguousarray(surf),
+            euler,
+            self.config.picard_iterations,
+            model_args,
+            tables,
+            grid,
+            bottom,
+            GAMMA,
+        )
+        if np.isnan(heat).any():
+            msg = "tridiagonal solve failed (zero pivot)"
+            raise GridError(msg)
+        return t_new, heat
 
     def _stage(
         self, start: FloatArray, rhs_j_m2: FloatArray, beta_dt: FloatArray, surface_c: FloatArray
@@ -301,10 +358,13 @@ class FdmSolver:
         surf = np.asarray(surface_c, dtype=float)
         if surf.shape != (3, m):
             surf = np.broadcast_to(surf, (3, m))
+        euler = (scheme or self.config.scheme) == "euler"
+        if self._kernel_args is not None:
+            return self._step_compiled(t_n, dt, surf, euler)
         dz = model.dz_m
         h_n, _, lam_n = model.properties(t_n)
         h_n = h_n * dz
-        if (scheme or self.config.scheme) == "euler":
+        if euler:
             t_new, _, q_new = self._stage(t_n, h_n, dt, surf[2])
             return t_new, dt * q_new
         # trapezoidal stage: explicit half uses the fluxes at t_n
