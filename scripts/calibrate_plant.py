@@ -7,6 +7,8 @@ Usage (in the workspace, ``source scripts/env.sh``)::
     python scripts/calibrate_plant.py --friction-velocity-coeff 0.6 --friction-reference-rpm 150
     python scripts/calibrate_plant.py --disturbances DIR  # friction variation, tool run-out
     python scripts/calibrate_plant.py --check             # only print the targets as they are
+    python scripts/calibrate_plant.py --check --friction-velocity-coeff 0.7   # what if: the
+        # targets with another fixed physical parameter on every row, nothing recalibrated
 
 The thermal network of PE-HD / EN AW-6082-T6 is adjusted until the eq. (7) fit of the
 simulated Table 1 protocol returns Table 2 (``fpj_studies.plant_calibration``); the two
@@ -29,6 +31,7 @@ from pathlib import Path
 
 from fpj_common.materials import get_combination
 from fpj_sim.core.config import MachineConfig
+from fpj_sim.core.plant import PlantParams
 from fpj_sim.core.plant_table import PLANT_TABLE, TOOL_RUNOUT_MM
 from fpj_studies.campaign import compare, write_tables
 from fpj_studies.plant_calibration import (
@@ -54,6 +57,17 @@ NODE_CONFIGS = sorted((ROOT / "fpj_sim" / "config").glob("*.yaml"))
 REFERENCE = "pehd_6082"
 
 
+def with_fixed_inputs(params: PlantParams, args: argparse.Namespace) -> PlantParams:
+    """``params`` with the fixed physical parameters given on the command line."""
+    if args.tip_lag_s is not None:
+        params = replace(params, tip_lag_s=args.tip_lag_s)
+    if args.friction_velocity_coeff is not None:
+        params = replace(params, friction_velocity_coeff_s_m=args.friction_velocity_coeff)
+    if args.friction_reference_rpm is not None:
+        params = replace(params, friction_reference_speed_rpm=args.friction_reference_rpm)
+    return params
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the calibration (or only the check); 0 when every target is met."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -73,7 +87,8 @@ def main(argv: list[str] | None = None) -> int:
         type=float_above(0.0, unit="s"),
         default=None,
         help="set the thermocouple's lag behind the tool face (a fixed physical parameter, "
-        "docs/sim.md) before calibrating the network; default: the table's",
+        "docs/sim.md) before calibrating the network (with --check: on every row, what if); "
+        "default: the table's",
     )
     parser.add_argument(
         "--friction-velocity-coeff",
@@ -81,7 +96,8 @@ def main(argv: list[str] | None = None) -> int:
         default=None,
         metavar="S_PER_M",
         help="set lambda_v of the friction law's velocity factor (a fixed physical parameter, "
-        "docs/sim.md) before calibrating the network; default: the table's",
+        "docs/sim.md) before calibrating the network (with --check: on every row, what if); "
+        "default: the table's",
     )
     parser.add_argument(
         "--friction-reference-rpm",
@@ -92,6 +108,10 @@ def main(argv: list[str] | None = None) -> int:
     )
     args = parser.parse_args(argv)
     rows = dict(PLANT_TABLE)
+    if args.check:
+        # what if: the targets with the fixed physical parameters given, on every row, not
+        # recalibrated, nothing written
+        rows = {m: with_fixed_inputs(p, args) for m, p in rows.items()}
     if args.disturbances is not None:
         for stage in ("before", "after"):
             (args.disturbances / stage).mkdir(parents=True, exist_ok=True)
@@ -114,13 +134,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"wrote {markdown} and {csv_path}")
     elif not args.check:
         print("calibrating the PE-HD / 6082 thermal network against Table 2 ...", flush=True)
-        start = rows[REFERENCE]
-        if args.tip_lag_s is not None:
-            start = replace(start, tip_lag_s=args.tip_lag_s)
-        if args.friction_velocity_coeff is not None:
-            start = replace(start, friction_velocity_coeff_s_m=args.friction_velocity_coeff)
-        if args.friction_reference_rpm is not None:
-            start = replace(start, friction_reference_speed_rpm=args.friction_reference_rpm)
+        start = with_fixed_inputs(rows[REFERENCE], args)
         best, _ = calibrate_thermal(
             start, max_evaluations=args.max_evaluations, rounds=args.rounds
         )

@@ -19,6 +19,7 @@ from fpj_sim.core.plant import (
     SeamProfile,
     ThermalNetwork,
     friction_velocity_factor,
+    peak_power_speed_rpm,
     steady_state_c,
 )
 from fpj_sim.core.plant_table import PLANT_TABLE, plant_params
@@ -97,6 +98,16 @@ def test_power_still_rises_with_speed_over_the_mpc_range() -> None:
     assert np.all(np.diff(power) > 0.0)
     # but flattens: the last 100 1/min add far less than the first
     assert power[-1] - power[-6] < 0.5 * (power[5] - power[0])
+
+
+@pytest.mark.parametrize("coeff", [0.3, 0.6, 0.8])
+def test_peak_power_speed_is_where_the_friction_power_tops(coeff: float) -> None:
+    params = replace(PEHD, friction_velocity_coeff_s_m=coeff)
+    peak = peak_power_speed_rpm(params)
+    speeds = np.linspace(100.0, 8000.0, 79001)
+    power = speeds * friction_velocity_factor(params, speeds)
+    assert speeds[np.argmax(power)] == pytest.approx(peak, abs=0.1)
+    assert peak_power_speed_rpm(replace(PEHD, friction_velocity_coeff_s_m=0.0)) == math.inf
 
 
 def test_seam_profile_unit_variance_and_correlation_length() -> None:

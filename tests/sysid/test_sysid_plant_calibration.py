@@ -20,6 +20,8 @@ from fpj_common import process_disturbances
 from fpj_common.materials import get_combination
 from fpj_sim.core import plant_table
 from fpj_sim.core.config import MachineConfig
+from fpj_sim.core.materials import get_preset
+from fpj_sim.core.plant import peak_power_speed_rpm
 from fpj_sim.core.plant_table import PLANT_TABLE, THERMAL_ROWS
 from fpj_studies.plant_calibration import (
     MAX_FRICTION_VARIATION,
@@ -27,8 +29,10 @@ from fpj_studies.plant_calibration import (
     RecordedSet,
     identify,
     reachability,
+    required_speed_rpm,
     runout_factor,
     scale_friction_variation,
+    steady_temperature_c,
     surrogate_tip_c,
     write_disturbances,
     write_runout,
@@ -60,6 +64,35 @@ def test_every_operating_point_of_tables_4_to_6_is_reachable(material: str) -> N
     assert rows
     for table, _, v, setpoint, speed in rows:
         assert low <= speed <= high, (table, v, setpoint, speed)
+
+
+def test_required_speed_is_searched_below_the_peak_power_speed() -> None:
+    """With lambda_v = 0.8 the friction power tops at 1432 1/min, below the search's 3000."""
+    params = replace(PLANT_TABLE["pehd_6082"], friction_velocity_coeff_s_m=0.8)
+    preset = get_preset("pehd_6082")
+    speed = required_speed_rpm(preset, params, 2000.0, 750.0, 260.0)
+    assert 150.0 < speed < 1200.0
+    assert steady_temperature_c(preset, params, 2000.0, 750.0, speed) == pytest.approx(
+        260.0, abs=0.01
+    )
+    # unreachable: the upper end of the search, the peak power speed, is returned
+    assert required_speed_rpm(preset, params, 2000.0, 750.0, 2000.0) == pytest.approx(
+        peak_power_speed_rpm(params)
+    )
+
+
+def test_check_with_a_fixed_parameter_is_a_what_if_that_writes_nothing(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    script = Path(__file__).resolve().parents[2] / "scripts" / "calibrate_plant.py"
+    main = runpy.run_path(str(script), run_name="calibrate_plant")["main"]
+    table = Path(plant_table.__file__).read_text(encoding="utf-8")
+    assert main(["--check", "--friction-velocity-coeff", "0.8"]) == 1
+    out = capsys.readouterr().out
+    assert Path(plant_table.__file__).read_text(encoding="utf-8") == table
+    unreachable = [line for line in out.splitlines() if "UNREACHABLE" in line]
+    assert len(unreachable) == 1 and "T6 ppscf_2024" in unreachable[0], unreachable
+    assert "reachability MISSED" in out
 
 
 def test_disturbance_calibration_rewrites_the_material_database_module(tmp_path: Path) -> None:

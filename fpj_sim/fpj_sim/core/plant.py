@@ -36,6 +36,8 @@ from fpj_sim.core.signals import FloatArray, first_order_response
 from fpj_sim.errors import ConfigError
 
 RPM_TO_RAD_S = 2.0 * math.pi / 60.0
+#: radius of the friction law's sliding velocity, r_eff = 2R/3 of the 25 mm tool face, m
+FRICTION_RADIUS_M = (2.0 / 3.0) * 12.5e-3
 #: the fields of :class:`PlantParams` that come from the material database's
 #: :class:`~fpj_common.materials.ProcessDisturbances` (same names)
 DISTURBANCE_FIELDS = (
@@ -172,10 +174,20 @@ def friction_velocity_factor(params: PlantParams, speed_rpm: FloatArray | float)
     ``exp(-lambda_v (w - w_ref) r_eff)``: friction falls with the sliding velocity (Nandan
     et al. 2007 form ``mu0 exp(-lambda delta w r)``), 1 at ``friction_reference_speed_rpm``.
     """
-    r_eff_m = (2.0 / 3.0) * 12.5e-3
     w = np.asarray(speed_rpm, dtype=float) * RPM_TO_RAD_S
     w_ref = params.friction_reference_speed_rpm * RPM_TO_RAD_S
-    return np.exp(-params.friction_velocity_coeff_s_m * (w - w_ref) * r_eff_m)
+    return np.exp(-params.friction_velocity_coeff_s_m * (w - w_ref) * FRICTION_RADIUS_M)
+
+
+def peak_power_speed_rpm(params: PlantParams) -> float:
+    """The speed of the most friction power at a given zone temperature, 1/min (inf: none).
+
+    ``P = M(T)·ω·exp(−λ_v (ω − ω_ref) r_eff)`` grows with ω up to ``ω = 1/(λ_v r_eff)`` and
+    falls beyond, whatever T: the steady temperature at a constant speed rises with the speed
+    up to this one.
+    """
+    lam = params.friction_velocity_coeff_s_m
+    return math.inf if lam <= 0.0 else 1.0 / (lam * FRICTION_RADIUS_M) / RPM_TO_RAD_S
 
 
 def steady_state_c(

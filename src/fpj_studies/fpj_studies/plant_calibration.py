@@ -50,6 +50,7 @@ from fpj_sim.core.plant import (
     DISTURBANCE_FIELDS,
     PlantParams,
     friction_velocity_factor,
+    peak_power_speed_rpm,
     steady_state_c,
 )
 from fpj_sim.core.scripted import ScriptedController, run_until_end
@@ -204,8 +205,13 @@ def steady_temperature_c(
 def required_speed_rpm(
     preset: MaterialPreset, params: PlantParams, force_n: float, v: float, setpoint_c: float
 ) -> float:
-    """The spindle speed whose steady state is ``setpoint_c`` (bisection on 10..3000 1/min)."""
-    low, high = 10.0, 3000.0
+    """The spindle speed whose steady state is ``setpoint_c``, 1/min.
+
+    Bisection on 10..3000 1/min, or up to the speed of the most friction power when that is
+    lower (:func:`fpj_sim.core.plant.peak_power_speed_rpm`): the steady state rises with the
+    speed only up to there. The upper end is returned when even it stays below ``setpoint_c``.
+    """
+    low, high = 10.0, min(3000.0, peak_power_speed_rpm(params))
     if steady_temperature_c(preset, params, force_n, v, low) > setpoint_c:
         return low
     if steady_temperature_c(preset, params, force_n, v, high) < setpoint_c:
