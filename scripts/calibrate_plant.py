@@ -6,6 +6,7 @@ Usage (in the workspace, ``source scripts/env.sh``)::
     python scripts/calibrate_plant.py --tip-lag-s 1.0     # the same with another sensor lag
     python scripts/calibrate_plant.py --friction-velocity-coeff 0.6 --friction-reference-rpm 150
     python scripts/calibrate_plant.py --disturbances DIR  # friction variation, tool run-out
+    python scripts/calibrate_plant.py --disturbances DIR --friction-correlation-mm 5
     python scripts/calibrate_plant.py --check             # only print the targets as they are
     python scripts/calibrate_plant.py --check --friction-velocity-coeff 0.7   # what if: the
         # targets with another fixed physical parameter on every row, nothing recalibrated
@@ -43,6 +44,7 @@ from fpj_studies.plant_calibration import (
     reachability_lines,
     runout_factor,
     scale_friction_variation,
+    set_friction_correlation,
     summary,
     write_disturbances,
     write_runout,
@@ -80,6 +82,14 @@ def main(argv: list[str] | None = None) -> int:
         help="calibrate the friction variation per material on Tables 4-6 with the paper "
         "profile (fpj-campaign into DIR), instead of the thermal network",
     )
+    parser.add_argument(
+        "--friction-correlation-mm",
+        type=float_above(0.0, unit="mm"),
+        default=None,
+        metavar="MM",
+        help="with --disturbances: set the correlation length of every combination's friction "
+        "variation (one number, docs/sim.md) before the pass; default: the database's",
+    )
     parser.add_argument("--max-evaluations", type=int, default=40, help="per round")
     parser.add_argument("--rounds", type=int, default=2, help="record / surrogate-fit rounds")
     parser.add_argument(
@@ -115,9 +125,16 @@ def main(argv: list[str] | None = None) -> int:
     if args.disturbances is not None:
         for stage in ("before", "after"):
             (args.disturbances / stage).mkdir(parents=True, exist_ok=True)
+        current = {m: get_combination(m).process_disturbances for m in rows}
+        if args.friction_correlation_mm is not None:
+            current = set_friction_correlation(current, args.friction_correlation_mm)
+            write_disturbances(DISTURBANCE_PATH, current)
+            print(
+                f"friction correlation {args.friction_correlation_mm:g} mm: wrote "
+                f"{DISTURBANCE_PATH}"
+            )
         factors, before = campaign_sigma_ratios(args.disturbances / "before")
         print("paper / simulated sigma_TF (geometric mean per material):", factors)
-        current = {m: get_combination(m).process_disturbances for m in rows}
         scaled = scale_friction_variation(current, factors)
         write_disturbances(DISTURBANCE_PATH, scaled)
         print(f"wrote {DISTURBANCE_PATH}")

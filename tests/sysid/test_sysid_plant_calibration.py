@@ -17,6 +17,7 @@ import pytest
 import yaml
 
 from fpj_common import process_disturbances
+from fpj_common.errors import MaterialError
 from fpj_common.materials import get_combination
 from fpj_sim.core import plant_table
 from fpj_sim.core.config import MachineConfig
@@ -32,6 +33,7 @@ from fpj_studies.plant_calibration import (
     required_speed_rpm,
     runout_factor,
     scale_friction_variation,
+    set_friction_correlation,
     steady_temperature_c,
     surrogate_tip_c,
     write_disturbances,
@@ -109,6 +111,20 @@ def test_disturbance_calibration_rewrites_the_material_database_module(tmp_path:
     write_disturbances(target, scaled)
     written = runpy.run_path(str(target))["PROCESS_DISTURBANCES"]
     assert written == {m: d.amplitudes() for m, d in scaled.items()}
+
+
+def test_one_friction_correlation_length_is_written_for_every_combination(
+    tmp_path: Path,
+) -> None:
+    target = tmp_path / "process_disturbances.py"
+    target.write_text(Path(process_disturbances.__file__).read_text(encoding="utf-8"))
+    current = {m: get_combination(m).process_disturbances for m in PLANT_TABLE}
+    write_disturbances(target, set_friction_correlation(current, 7.5))
+    written = runpy.run_path(str(target))["PROCESS_DISTURBANCES"]
+    for m, d in current.items():
+        assert written[m] == {**d.amplitudes(), "friction_correlation_mm": 7.5}
+    with pytest.raises(MaterialError, match="friction_correlation_mm"):
+        set_friction_correlation(current, 0.0)
 
 
 def test_thermal_calibration_rewrites_only_the_thermal_rows(tmp_path: Path) -> None:

@@ -591,6 +591,17 @@ def write_runout(table_path: Path, yaml_paths: Sequence[Path], runout_mm: float)
         )
 
 
+def set_friction_correlation(
+    table: dict[str, ProcessDisturbances], correlation_mm: float
+) -> dict[str, ProcessDisturbances]:
+    """The database sets with one friction correlation length for every combination, mm.
+
+    The length the footprint-averaged friction varies over is the tool's and the process's,
+    not a material's: one number (docs/sim.md, "How L was chosen").
+    """
+    return {m: replace(d, friction_correlation_mm=correlation_mm) for m, d in table.items()}
+
+
 def scale_friction_variation(
     table: dict[str, ProcessDisturbances], factors: dict[str, float]
 ) -> dict[str, ProcessDisturbances]:
