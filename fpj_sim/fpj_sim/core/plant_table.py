@@ -18,7 +18,7 @@ from fpj_sim.errors import UnknownMaterialError
 
 #: the tool's axial run-out (face wobble, a sinusoid at n/60), mm: one number for the tool,
 #: scaled by ``calibrate_plant.py --disturbances`` to the paper's σ_Fa over Tables 4–6
-TOOL_RUNOUT_MM = 0.07286998979900329
+TOOL_RUNOUT_MM = 0.07288725216655606
 
 THERMAL_ROWS: dict[str, PlantParams] = {
     "pehd_6082": PlantParams(

@@ -237,9 +237,12 @@ DISTURBANCE_SOURCE = (
     "friction_variation: calibrated once per combination against the sigma_TF of the paper's "
     "Tables 4-6 with the paper controller profile (scripts/calibrate_plant.py --disturbances, "
     "seed 0, 200 mm seams; geometric mean of paper / simulated sigma_TF, capped at 25 %); "
-    "correlation lengths 20 mm: a little less than the tool diameter (25 mm, section 3.2), a "
-    "choice, not calibrated; contact, thickness and advection variation: off (0), the tool's "
-    "run-out alone gives sigma_Fa of the paper's size (docs/campaign.md)"
+    "friction correlation length 15 mm, one number for every combination: the shortest of a "
+    "scan (2.5-20 mm, paper profile on Table 4) with which the sysid still returns Table 2 "
+    "(--friction-correlation-mm, docs/sim.md); the other correlation lengths 20 mm, a little "
+    "less than the tool diameter (25 mm, section 3.2); contact, thickness and advection "
+    "variation: off (0), the tool's run-out alone gives sigma_Fa of the paper's size "
+    "(docs/campaign.md)"
 )
 
 

@@ -10,8 +10,8 @@ from __future__ import annotations
 
 PROCESS_DISTURBANCES: dict[str, dict[str, float]] = {
     "pehd_6082": {
-        "friction_variation": 0.1528489039619612,
-        "friction_correlation_mm": 20.0,
+        "friction_variation": 0.1350247005485481,
+        "friction_correlation_mm": 15.0,
         "contact_variation": 0.0,
         "contact_correlation_mm": 20.0,
         "thickness_variation_mm": 0.0,
@@ -20,8 +20,8 @@ PROCESS_DISTURBANCES: dict[str, dict[str, float]] = {
         "advection_correlation_mm": 20.0,
     },
     "pa6gf30_6082": {
-        "friction_variation": 0.23555484682849606,
-        "friction_correlation_mm": 20.0,
+        "friction_variation": 0.19071554388289738,
+        "friction_correlation_mm": 15.0,
         "contact_variation": 0.0,
         "contact_correlation_mm": 20.0,
         "thickness_variation_mm": 0.0,
@@ -31,7 +31,7 @@ PROCESS_DISTURBANCES: dict[str, dict[str, float]] = {
     },
     "ppscf_2024": {
         "friction_variation": 0.25,
-        "friction_correlation_mm": 20.0,
+        "friction_correlation_mm": 15.0,
         "contact_variation": 0.0,
         "contact_correlation_mm": 20.0,
         "thickness_variation_mm": 0.0,
