@@ -28,6 +28,7 @@ if not hasattr(msgs, "WeldStatus"):  # the source folder seen as a namespace pac
 from fpj_control.core.sysid import FitResult, fit_temperature_model  # noqa: E402
 from fpj_control.core.temperature_model import (  # noqa: E402
     TABLE2_PEHD_6082,
+    default_model_path,
     load_temperature_model,
 )
 from fpj_recording.bag.analysis import (  # noqa: E402
@@ -187,23 +188,47 @@ def test_cli_writes_the_model_the_mpc_loads_and_the_plot(
     assert cli_fit.plot.stat().st_size > 10_000
 
 
-def test_cli_fits_the_slow_mode_closer_than_eq7(
-    noisy_bags: list[Path], noisy_fit: FitResult, tmp_path: Path
-) -> None:
-    """``--slow-mode``: the model of our profile, identified on the same bags."""
-    model_path = tmp_path / "slow.yaml"
+@dataclass(frozen=True)
+class SlowFit:
+    code: int
+    model: Path
+    stdout: str
+
+
+@pytest.fixture(scope="module")
+def slow_fit(noisy_bags: list[Path], tmp_path_factory: pytest.TempPathFactory) -> SlowFit:
+    """``fpj-sysid fit --slow-mode`` on the noisy bags: our profile's model and what it printed."""
+    model = tmp_path_factory.mktemp("sysid_slow_model") / "slow.yaml"
     stdout = io.StringIO()
     with contextlib.redirect_stdout(stdout):
-        code = main(["fit", *map(str, noisy_bags), "-o", str(model_path), "--slow-mode"])
-    assert code == EXIT_OK
-    model = load_temperature_model(model_path)
+        code = main(["fit", *map(str, noisy_bags), "-o", str(model), "--slow-mode"])
+    return SlowFit(code, model, stdout.getvalue())
+
+
+def test_cli_fits_the_slow_mode_closer_than_eq7(slow_fit: SlowFit, noisy_fit: FitResult) -> None:
+    """``--slow-mode``: the model of our profile, identified on the same bags."""
+    assert slow_fit.code == EXIT_OK
+    model = load_temperature_model(slow_fit.model)
     assert model.has_slow_mode and "slow mode" in model.source
     assert 0.5 < model.slow_fraction < 0.99 and 5.0 < model.slow_time_constant_s < 60.0
     assert model.tau_s < 0.5 * noisy_fit.params.tau_s  # the fast store is the friction zone
     assert model.fit["summed_nrmse"] < 0.6 * noisy_fit.summed_nrmse
     for ps, kappa in zip(TABLE1, noisy_fit.kappa_fit_percent, strict=True):
         assert model.fit[f"kappa_fit_{ps.name}_percent"] > kappa
-    assert "beta" in stdout.getvalue() and "tau_s" in stdout.getvalue()
+    assert "beta" in slow_fit.stdout and "tau_s" in slow_fit.stdout
+
+
+def test_shipped_slow_mode_model_is_identified_on_this_plant(slow_fit: SlowFit) -> None:
+    """The shipped model of our profile is this protocol's ``fit --slow-mode`` (docs/sysid.md).
+
+    A change of the simulated machine's plant without identifying the model again fails here
+    (each parameter within 1 %; the file of the plant before L = 15 mm was 23 % off in c4).
+    """
+    shipped = load_temperature_model(default_model_path(slow_mode=True))
+    fitted = load_temperature_model(slow_fit.model)
+    for name in (*PARAMS, "slow_fraction", "slow_time_constant_s"):
+        want, got = getattr(fitted, name), getattr(shipped, name)
+        assert got == pytest.approx(want, rel=0.01), name
 
 
 def test_identified_model_meets_the_kpi_goals_of_the_default(
