@@ -15,6 +15,9 @@ machine:
     faults: ""                      # e.g. "temperature:dropout:5:1; torque:torque_jump:8:0:0.3"
     fault_time_base: feed           # fault times count from the feed start (or: weld)
     dwell_s: 1.0                    # force near F_set this long before the feed starts, s
+    feed_start_band_k: 0.0          # then wait for T_F >= T_set - this, K (0: no wait;
+                                    # the fpj profile's start: 50, docs/control.md)
+    feed_start_max_wait_s: 20.0     # longest wait for that T_F, then feed anyway, s
     status_period_s: 0.1            # WeldStatus period while welding, s
     watchdog_force_hold_s: 0.1
     watchdog_force_abort_s: 1.0

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -11,6 +12,7 @@ from fpj_common.jobs import WeldJobSpec, resolve_job
 from fpj_sim.core.config import MachineConfig
 from fpj_sim.core.machine import CommandOutcome, MachineSim, Phase, SpindleMode
 from fpj_sim.core.scripted import ScriptedController, advance_until, run_until_end
+from fpj_sim.errors import ConfigError
 
 SHORT = WeldJobSpec(seam_length_mm=80.0, feed_rate_mm_min=600.0, seed=1)
 TICK_S = MachineConfig().tick_s  # machine tick, s
@@ -239,3 +241,66 @@ def test_system_identification_job_follows_the_speed_schedule() -> None:
     assert set(before) == {500.0} and set(middle) == {1000.0} and set(after) == {700.0}
     assert machine.phase == Phase.DONE
     assert machine.status().counters.watchdog_holds == 0
+
+
+def _gated(band_k: float, max_wait_s: float = 20.0) -> MachineConfig:
+    base = MachineConfig()
+    cycle = replace(base.cycle, feed_start_band_k=band_k, feed_start_max_wait_s=max_wait_s)
+    return replace(base, cycle=cycle)
+
+
+def _feed_start(
+    config: MachineConfig, job: WeldJobSpec
+) -> tuple[float, list[tuple[float, float]], list[str]]:
+    """Sim time of the first FEED tick, (tick time, newest valid TMS sample) up to it, events."""
+    machine = MachineSim(config)
+    assert machine.start(job).accepted
+    ctrl = ScriptedController(resolve_job(job).force_setpoint_n)
+    latest, seen, events = -math.inf, [], []
+    for _ in range(60 * TICKS_PER_S):
+        ctrl.command(machine)
+        out = machine.advance()
+        ctrl.observe(out)
+        events += out.events
+        for block in out.temperature_blocks:
+            valid = block.temperature_c[np.isfinite(block.temperature_c)]
+            latest = float(valid[-1]) if len(valid) else latest
+        seen.append((out.time_s, latest))
+        if out.axis.phase == Phase.FEED:  # the tick whose samples started the feed
+            return out.time_s, seen, events
+    raise AssertionError("the feed did not start within 60 s")
+
+
+GATED_JOB = WeldJobSpec(seam_length_mm=80.0, feed_rate_mm_min=750.0, seed=3)
+
+
+def test_temperature_gated_feed_start_waits_for_the_tms_reading() -> None:
+    """The feed starts at the first tick whose newest TMS sample reaches T_set − band."""
+    threshold_c = resolve_job(GATED_JOB).temperature_setpoint_c - 50.0
+    plain_s, _, _ = _feed_start(MachineConfig(), GATED_JOB)
+    gated_s, seen, events = _feed_start(_gated(50.0), GATED_JOB)
+    assert gated_s > plain_s + 2.0  # the tool heats on the spot at n_start first
+    assert all(t_c < threshold_c for _, t_c in seen[:-1])
+    assert seen[-1][1] >= threshold_c
+    assert any("the feed waits for T_F >= 190.0 degC" in e for e in events)
+    assert not any("without" in e for e in events)
+
+
+def test_gated_feed_starts_anyway_after_the_longest_wait() -> None:
+    job = replace(GATED_JOB, n_start_rpm=150.0)  # heats far too slowly for 190 degC in 2 s
+    plain_s, _, _ = _feed_start(MachineConfig(), job)
+    gated_s, seen, events = _feed_start(_gated(50.0, max_wait_s=2.0), job)
+    assert gated_s == pytest.approx(plain_s + 2.0, abs=1.5 * TICK_S)
+    assert seen[-1][1] < 190.0
+    assert any("feed started without T_F >= 190.0 degC" in e for e in events)
+
+
+def test_gate_is_off_for_jobs_without_temperature_control() -> None:
+    job = replace(GATED_JOB, temperature_control=False)
+    assert _feed_start(_gated(50.0), job)[0] == _feed_start(MachineConfig(), job)[0]
+
+
+@pytest.mark.parametrize("field", ["dwell_s", "feed_start_band_k", "feed_start_max_wait_s"])
+def test_negative_waits_are_rejected(field: str) -> None:
+    with pytest.raises(ConfigError, match="waits >= 0"):
+        replace(MachineConfig().cycle, **{field: -1.0})

@@ -1,15 +1,17 @@
 """Issue 16 on the machine core: Table 4 at 240 °C, both profiles, on the physical plant.
 
 The campaign through the ROS graph (``fpj-campaign``, docs/campaign.md) takes minutes; these
-four rows of it run on the pure machine core in ~20 s (seed 0, 200 mm, the campaign's start
-speeds) and check the shape the acceptance asks for: the paper's controller spreads T_F more
-as the feed rate rises and falls short of T_set at 750 mm/min, as the paper's measurements do,
-its σ_TF lands near the paper's, and our profile beats it on every row.
+four rows of it run on the pure machine core in ~25 s (seed 0, 200 mm, the campaign's start
+speeds, each profile's start sequence) and check the shape the acceptance asks for: the
+paper's controller spreads T_F more as the feed rate rises and falls short of T_set at
+750 mm/min, as the paper's measurements do, its σ_TF lands near the paper's, and our profile
+beats it on every row.
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -18,13 +20,14 @@ from fpj_common.jobs import WeldJobSpec
 from fpj_common.materials import get_combination
 from fpj_common.phases import WeldPhase
 from fpj_control.core.force_controller import ForceController
-from fpj_control.core.profiles import temperature_config
+from fpj_control.core.profiles import start_sequence, temperature_config
 from fpj_control.core.temperature_controller import TemperatureController
 from fpj_control.core.temperature_model import (
     TABLE2_PEHD_6082,
     default_model_path,
     load_temperature_model,
 )
+from fpj_sim.core.config import MachineConfig
 from fpj_studies.campaign import CampaignRow, campaign_rows, sigma_tf_factor
 from fpj_studies.identify_force import WeldTrace, mpc_force_law, run_weld
 
@@ -61,7 +64,12 @@ def _weld(row: CampaignRow, profile: str) -> WeldTrace:
         seed=0,
     )
     controller = TemperatureController(temperature_config(profile, model=model))
-    return run_weld(job, mpc_force_law(ForceController()), temperature_controller=controller)
+    base = MachineConfig()
+    band_k = start_sequence(profile).feed_start_band_k  # the profile's start, as the graph's
+    config = replace(base, cycle=replace(base.cycle, feed_start_band_k=band_k))
+    return run_weld(
+        job, mpc_force_law(ForceController()), temperature_controller=controller, config=config
+    )
 
 
 def _window_error(trace: WeldTrace) -> np.ndarray:
@@ -109,3 +117,18 @@ def test_our_profile_beats_the_paper_profile_on_every_row(
         assert abs(ours.mean()) <= 2.0, v
         assert abs(ours.mean()) < abs(paper.mean()), v
         assert ours.std() < paper.std(), v
+
+
+def _at_feed_c(trace: WeldTrace) -> float:
+    return float(trace.temperature_c[np.argmax(trace.seam_position_mm > 0.0)])
+
+
+def test_our_start_sequence_feeds_near_the_setpoint(
+    welds: dict[tuple[float, str], WeldTrace],
+) -> None:
+    """Ours feeds once T_F is near T_set (the gated start); the paper's start feeds a cold tool."""
+    threshold_c = SETPOINT_C - start_sequence("fpj").feed_start_band_k
+    assert start_sequence("paper").feed_start_band_k == 0.0
+    for v in FEED_RATES_MM_MIN:
+        assert threshold_c - 2.0 <= _at_feed_c(welds[v, "fpj"]) <= threshold_c + 10.0, v
+        assert _at_feed_c(welds[v, "paper"]) < threshold_c - 50.0, v

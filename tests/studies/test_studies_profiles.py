@@ -64,6 +64,17 @@ def test_graph_options_validate_the_profile() -> None:
         GraphOptions(output_dir=Path("x"), controller_profile="matlab")
 
 
+def test_graph_gives_the_machine_each_profiles_start_sequence() -> None:
+    from fpj_studies.graph import GraphOptions, machine_parameters
+
+    def band(**kw: object) -> object:
+        return machine_parameters(GraphOptions(output_dir=Path("x"), **kw))["feed_start_band_k"]
+
+    assert band() == band(controller_profile="fpj") == 50.0
+    assert band(controller_profile="paper") == 0.0
+    assert band(controller_profile="paper", machine={"feed_start_band_k": 30.0}) == 30.0
+
+
 def test_campaign_profiles_option(tmp_path: Path, capsys) -> None:
     args = campaign.build_parser().parse_args([])
     assert args.profiles == "paper,fpj"

@@ -49,6 +49,47 @@ class ProfileSetting:
     source: str
 
 
+@dataclass(frozen=True)
+class StartSequence:
+    """What a profile asks of the machine's weld cycle before the feed starts (docs/control.md).
+
+    The machine (the CNC's start sequence, the simulator's ``feed_start_band_k``) carries it
+    out; the controllers only take over at the feed start.
+
+    Attributes:
+        feed_start_band_k: after the force dwell the feed waits, the tool turning at
+            n_start, until the TMS reads T_F >= T_set - this band, K; 0: no wait.
+        source: why.
+    """
+
+    feed_start_band_k: float
+    source: str
+
+
+#: each profile's start sequence
+START_SEQUENCES: dict[str, StartSequence] = {
+    "fpj": StartSequence(
+        50.0,
+        "fpj: a temperature-gated feed start, so that the heat-up at high feed rates does not "
+        "reach into the seam (docs/control.md, 'Start sequence')",
+    ),
+    "paper": StartSequence(
+        0.0,
+        "paper section 6.1: force control from the placement, the temperature MPC from the "
+        "feed start; no temperature condition is named",
+    ),
+}
+
+
+def start_sequence(profile: str) -> StartSequence:
+    """The start sequence ``profile`` asks of the machine.
+
+    Raises:
+        ControllerConfigError: unknown profile.
+    """
+    return START_SEQUENCES[check_profile(profile)]
+
+
 #: the temperature MPC of the paper (the ``paper`` profile's TemperatureControllerConfig)
 PAPER_TEMPERATURE: tuple[ProfileSetting, ...] = (
     ProfileSetting("step_s", 0.1, "paper section 5: Δt = 0.1 s"),

@@ -41,6 +41,11 @@ class CycleConfig:
         force_filter_tau_s: filter of the force for the dwell criterion (run-out), s.
         force_tolerance_n: |filtered F - F_set| that counts as "near F_set", N.
         dwell_s: time the force must stay near F_set before the feed starts, s.
+        feed_start_band_k: temperature-gated feed start: after the dwell, the feed waits
+            (the tool turning at n_start on the spot) until the TMS reads T_F at or above
+            T_set minus this band, K; 0: no temperature condition (the paper's start).
+        feed_start_max_wait_s: the longest that wait, s; then the feed starts anyway (an
+            event says so).
         plunge_timeout_s: abort if the feed has not started this long after the start, s.
         retract_depth_mm: where the tool goes on withdraw / abort, mm.
         retract_rate_mm_s: retract rate, mm/s.
@@ -63,6 +68,8 @@ class CycleConfig:
     force_filter_tau_s: float = 0.25
     force_tolerance_n: float = 150.0
     dwell_s: float = 1.0
+    feed_start_band_k: float = 0.0
+    feed_start_max_wait_s: float = 20.0
     plunge_timeout_s: float = 30.0
     retract_depth_mm: float = -2.0
     retract_rate_mm_s: float = 5.0
@@ -85,8 +92,9 @@ class CycleConfig:
             self.schedule_acceleration_rpm_s,
             self.status_period_s,
         )
-        if not all(v > 0 for v in positive) or self.dwell_s < 0:
-            msg = f"cycle rates, thresholds and periods must be positive: {self}"
+        waits = (self.dwell_s, self.feed_start_band_k, self.feed_start_max_wait_s)
+        if not all(v > 0 for v in positive) or min(waits) < 0:
+            msg = f"cycle rates, thresholds and periods must be positive, waits >= 0: {self}"
             raise ConfigError(msg)
         if self.approach_start_depth_mm >= 0 or self.retract_depth_mm >= 0:
             msg = "approach start and retract depth must be above the sheet (negative)"

@@ -170,6 +170,7 @@ class _Weld:
     force_holding: bool = False
     speed_holding: bool = False
     near_setpoint_since_s: float | None = None
+    heat_since_s: float = math.nan
     scheduled_rpm: float = math.nan
     counters: Counters = field(default_factory=Counters)
     last_setpoint_reason: str = ""
@@ -261,6 +262,8 @@ class MachineSim:
         self._force.reset(depth_mm=cfg.cycle.approach_start_depth_mm)
         self._faults = FaultInjector(cfg.faults)
         self._tms = TmsLink(cfg.sensors)
+        #: newest valid TMS sample the machine received, degC (the feed-start gate reads it)
+        self._tms_latest_c = -math.inf
         self._thermocouple = Thermocouple(
             cfg.sensors.thermocouple_tau_s, sample_period_s=self._dt, initial_c=cfg.ambient_c
         )
@@ -377,6 +380,7 @@ class MachineSim:
             self._disturbance = SeamDisturbance(self._plant_params, streams[5])
         self._origin_tick = self._tick_index
         self._tms.restart(origin_s, tc_rng, latency_rng)
+        self._tms_latest_c = -math.inf
         self._spindle.angle_rad = float(phase_rng.uniform(0.0, 2.0 * math.pi))
 
     def _event(self, text: str) -> None:
@@ -655,6 +659,10 @@ class MachineSim:
                 self._faults,
             )
         )
+        for tms_block in temperature_blocks:
+            valid = tms_block.temperature_c[np.isfinite(tms_block.temperature_c)]
+            if len(valid):
+                self._tms_latest_c = float(valid[-1])
         force_meas, torque_meas = self._dynamometer(sample_times, force_true, torque_true)
         block = ForceTorqueBlock(
             first_sequence=self._sample_index,
@@ -784,6 +792,9 @@ class MachineSim:
         now = self.time_s
         cyc = self.config.cycle
         if self.phase == Phase.PLUNGE:
+            if weld.stage == "heat":
+                self._feed_start_gate(weld, now)
+                return
             if now - weld.start_s > cyc.plunge_timeout_s + _EPS_S:
                 self._abort(f"aborted: F_set not reached within {cyc.plunge_timeout_s:g} s")
                 return
@@ -804,7 +815,15 @@ class MachineSim:
                 elif weld.near_setpoint_since_s is None:
                     weld.near_setpoint_since_s = now
                 elif now - weld.near_setpoint_since_s >= cyc.dwell_s - _EPS_S:
-                    self._start_feed(weld, now)
+                    if cyc.feed_start_band_k > 0.0 and weld.job.temperature_control:
+                        weld.stage, weld.heat_since_s = "heat", now
+                        self._event(
+                            "dwell done; the feed waits for T_F >= "
+                            f"{weld.job.temperature_setpoint_c - cyc.feed_start_band_k:.1f} degC"
+                        )
+                        self._feed_start_gate(weld, now)
+                    else:
+                        self._start_feed(weld, now)
         elif self.phase == Phase.FEED:
             if weld.seam_position_mm >= weld.job.seam_length_mm - 1e-9:
                 self._retract()
@@ -813,6 +832,23 @@ class MachineSim:
             retracted = self._axis.depth_mm <= self.config.cycle.retract_depth_mm + 1e-9
             if retracted and self._spindle.speed_rpm <= 0.0:
                 self._set_phase(Phase.DONE, f"weld {weld.weld_id} done")
+
+    def _feed_start_gate(self, weld: _Weld, now: float) -> None:
+        """Temperature-gated feed start: the feed starts once the TMS reads T_F near T_set.
+
+        The machine judges what its CNC sees, the newest valid TMS sample; without one (a
+        drop-out) it waits. After ``feed_start_max_wait_s`` the feed starts anyway.
+        """
+        cyc = self.config.cycle
+        threshold_c = weld.job.temperature_setpoint_c - cyc.feed_start_band_k
+        if self._tms_latest_c >= threshold_c:
+            self._start_feed(weld, now)
+        elif now - weld.heat_since_s >= cyc.feed_start_max_wait_s - _EPS_S:
+            self._event(
+                f"feed started without T_F >= {threshold_c:.1f} degC "
+                f"(T_F {self._tms_latest_c:.1f} degC after {cyc.feed_start_max_wait_s:g} s)"
+            )
+            self._start_feed(weld, now)
 
     def _start_feed(self, weld: _Weld, now: float) -> None:
         weld.temperature_control_active = weld.job.temperature_control

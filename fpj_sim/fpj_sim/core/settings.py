@@ -76,6 +76,8 @@ def build_settings(values: Mapping[str, Any]) -> NodeSettings:
         temperature_hold_s=float(values["watchdog_temperature_hold_s"]),
         temperature_abort_s=float(values["watchdog_temperature_abort_s"]),
         dwell_s=float(values["dwell_s"]),
+        feed_start_band_k=float(values["feed_start_band_k"]),
+        feed_start_max_wait_s=float(values["feed_start_max_wait_s"]),
         status_period_s=float(values["status_period_s"]),
     )
     machine = replace(

@@ -36,7 +36,7 @@ from fpj_common import participants, qos, topics
 from fpj_common.dds import use_fpj_dds_profiles
 from fpj_common.jobs import WeldJobSpec
 from fpj_common.phases import FINISHED, PHASE_NAMES
-from fpj_control.core.profiles import CONTROLLER_PROFILES, DEFAULT_PROFILE
+from fpj_control.core.profiles import CONTROLLER_PROFILES, DEFAULT_PROFILE, start_sequence
 from fpj_control.force_mpc_node import ForceMpcNode
 from fpj_control.mpc_node import PROFILE_PARAM
 from fpj_control.temperature_mpc_node import TemperatureMpcNode
@@ -78,7 +78,9 @@ class GraphOptions:
             ``single`` (the classic SingleThreadedExecutor); both give the same weld.
         log_level: level of the nodes' log output (``debug`` .. ``fatal``).
         controller_profile: the ``controller_profile`` of both MPC nodes, ``fpj`` or
-            ``paper`` (``core/profiles.py``; a node's own parameters override it).
+            ``paper`` (``core/profiles.py``; a node's own parameters override it), and the
+            machine's start sequence that profile asks for (``start_sequence``; ``machine``
+            overrides it).
     """
 
     output_dir: Path | None
@@ -150,6 +152,21 @@ def _overrides(defaults: ParamValues, extra: ParamValues) -> list[Parameter]:
     return [Parameter(name, value=value) for name, value in values.items()]
 
 
+def machine_parameters(options: GraphOptions) -> ParamValues:
+    """The machine node's parameters of a graph.
+
+    Its clock, the profile's start sequence (``fpj_control.core.profiles.start_sequence``),
+    then ``options.machine`` over them.
+    """
+    return {
+        "clock_mode": options.clock_mode,
+        "real_time_factor": options.real_time_factor,
+        "lockstep_participants": list(PARTICIPANTS),
+        "feed_start_band_k": start_sequence(options.controller_profile).feed_start_band_k,
+        **options.machine,
+    }
+
+
 #: wall time discovery settles after every endpoint is matched, before a weld starts, s
 _SETTLE_S = 0.3
 
@@ -186,14 +203,7 @@ class InProcessGraph:
         try:
             self.machine = MachineNode(
                 context=self.context,
-                parameter_overrides=_overrides(
-                    {
-                        "clock_mode": options.clock_mode,
-                        "real_time_factor": options.real_time_factor,
-                        "lockstep_participants": list(PARTICIPANTS),
-                    },
-                    options.machine,
-                ),
+                parameter_overrides=_overrides(machine_parameters(options), {}),
             )
             self.force_mpc = ForceMpcNode(
                 context=self.context, parameter_overrides=_overrides(mpc, options.force_mpc)
