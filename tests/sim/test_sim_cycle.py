@@ -10,7 +10,14 @@ import pytest
 
 from fpj_common.jobs import WeldJobSpec, resolve_job
 from fpj_sim.core.config import MachineConfig
-from fpj_sim.core.machine import CommandOutcome, MachineSim, Phase, SpindleMode
+from fpj_sim.core.faults import parse_faults
+from fpj_sim.core.machine import (
+    FEED_START_TMS_SILENT_S,
+    CommandOutcome,
+    MachineSim,
+    Phase,
+    SpindleMode,
+)
 from fpj_sim.core.scripted import ScriptedController, advance_until, run_until_end
 from fpj_sim.errors import ConfigError
 
@@ -293,6 +300,21 @@ def test_gated_feed_starts_anyway_after_the_longest_wait() -> None:
     assert gated_s == pytest.approx(plain_s + 2.0, abs=1.5 * TICK_S)
     assert seen[-1][1] < 190.0
     assert any("feed started without T_F >= 190.0 degC" in e for e in events)
+
+
+def test_gated_start_does_not_heat_the_spot_blind_in_a_tms_drop_out() -> None:
+    """No valid TMS sample for 0.5 s while the feed waits: the feed starts at once."""
+    plain_s, _, _ = _feed_start(MachineConfig(), GATED_JOB)
+    gated_s, _, _ = _feed_start(_gated(50.0), GATED_JOB)
+    drop_s = plain_s + 0.5  # weld time = sim time: the first weld starts at t = 0
+    config = replace(
+        _gated(50.0), faults=parse_faults(f"temperature:dropout:{drop_s}:20", time_base="weld")
+    )
+    started_s, seen, events = _feed_start(config, GATED_JOB)
+    assert drop_s + FEED_START_TMS_SILENT_S <= started_s <= drop_s + FEED_START_TMS_SILENT_S + 0.2
+    assert started_s < gated_s - 1.0
+    assert seen[-1][1] < 190.0
+    assert any("no valid TMS sample for 0.5 s" in e for e in events)
 
 
 def test_gate_is_off_for_jobs_without_temperature_control() -> None:

@@ -36,6 +36,8 @@ from fpj_sim.core.thermal import ThermalPlant, spindle_power_w
 from fpj_sim.errors import SimError
 
 _EPS_S = 1e-9
+#: a gated feed start waits no longer than this without a valid TMS sample, s (docs/sim.md)
+FEED_START_TMS_SILENT_S = 0.5
 
 
 #: the weld phases of ``WeldStatus.PHASE_*``, defined once in fpj_common
@@ -262,8 +264,9 @@ class MachineSim:
         self._force.reset(depth_mm=cfg.cycle.approach_start_depth_mm)
         self._faults = FaultInjector(cfg.faults)
         self._tms = TmsLink(cfg.sensors)
-        #: newest valid TMS sample the machine received, degC (the feed-start gate reads it)
+        #: newest valid TMS sample the machine received, degC, and when (the feed-start gate)
         self._tms_latest_c = -math.inf
+        self._tms_latest_s = -math.inf
         self._thermocouple = Thermocouple(
             cfg.sensors.thermocouple_tau_s, sample_period_s=self._dt, initial_c=cfg.ambient_c
         )
@@ -380,7 +383,7 @@ class MachineSim:
             self._disturbance = SeamDisturbance(self._plant_params, streams[5])
         self._origin_tick = self._tick_index
         self._tms.restart(origin_s, tc_rng, latency_rng)
-        self._tms_latest_c = -math.inf
+        self._tms_latest_c, self._tms_latest_s = -math.inf, -math.inf
         self._spindle.angle_rad = float(phase_rng.uniform(0.0, 2.0 * math.pi))
 
     def _event(self, text: str) -> None:
@@ -662,7 +665,7 @@ class MachineSim:
         for tms_block in temperature_blocks:
             valid = tms_block.temperature_c[np.isfinite(tms_block.temperature_c)]
             if len(valid):
-                self._tms_latest_c = float(valid[-1])
+                self._tms_latest_c, self._tms_latest_s = float(valid[-1]), t0 + self.config.tick_s
         force_meas, torque_meas = self._dynamometer(sample_times, force_true, torque_true)
         block = ForceTorqueBlock(
             first_sequence=self._sample_index,
@@ -836,12 +839,19 @@ class MachineSim:
     def _feed_start_gate(self, weld: _Weld, now: float) -> None:
         """Temperature-gated feed start: the feed starts once the TMS reads T_F near T_set.
 
-        The machine judges what its CNC sees, the newest valid TMS sample; without one (a
-        drop-out) it waits. After ``feed_start_max_wait_s`` the feed starts anyway.
+        The machine judges what its CNC sees, the newest valid TMS sample. Without one for
+        :data:`FEED_START_TMS_SILENT_S` (a drop-out) it does not heat the spot blind: the feed
+        starts at once. After ``feed_start_max_wait_s`` the feed starts anyway.
         """
         cyc = self.config.cycle
         threshold_c = weld.job.temperature_setpoint_c - cyc.feed_start_band_k
         if self._tms_latest_c >= threshold_c:
+            self._start_feed(weld, now)
+        elif now - self._tms_latest_s > FEED_START_TMS_SILENT_S + _EPS_S:
+            self._event(
+                f"feed started without T_F >= {threshold_c:.1f} degC: no valid TMS sample "
+                f"for {FEED_START_TMS_SILENT_S:g} s"
+            )
             self._start_feed(weld, now)
         elif now - weld.heat_since_s >= cyc.feed_start_max_wait_s - _EPS_S:
             self._event(
