@@ -48,7 +48,7 @@ ROOM_TEMPERATURE_C = 23.0
 #: single thermocouple does not see (a few K); a choice, stated in docs/safety.md.
 DECOMPOSITION_MARGIN_K = 10.0
 #: set-points stay this far below the T_F limit, K: the room T_F needs above its set-point on
-#: the physical plant, whose seeded friction variation along the seam drives T_F up to 11.0 K
+#: the physical plant, whose seeded friction variation along the seam drives T_F up to 11.8 K
 #: above T_set at the top of the range before either MPC profile can answer it (measured,
 #: tests/integration/top_of_range.py, 2 profiles x 7 feed rates x 5 seeds), plus the TMS noise
 #: (0.3 K, 4 sigma over a weld's ~7000 samples: 1.2 K) plus reserve. It equals the temperature
