@@ -28,6 +28,7 @@ deepest plunge depth (gated: the feed start's time instead). About three minutes
 
 from __future__ import annotations
 
+import math
 import os
 import sys
 import tempfile
@@ -77,6 +78,25 @@ def _weld(job: WeldJobSpec, profile: str, machine: dict[str, float], out: Path) 
     return run.phase, series, x_mm
 
 
+def _job(
+    weld_id: str,
+    material: str,
+    feed_mm_min: float,
+    setpoint_c: float,
+    n_start_rpm: float = math.nan,
+) -> WeldJobSpec:
+    """A 200 mm job of seed 0 (n_start NaN: the default)."""
+    return WeldJobSpec(
+        weld_id=weld_id,
+        material=material,
+        feed_rate_mm_min=feed_mm_min,
+        temperature_setpoint_c=setpoint_c,
+        n_start_rpm=n_start_rpm,
+        seam_length_mm=200.0,
+        seed=0,
+    )
+
+
 def _kpis(t_c: np.ndarray, x_mm: np.ndarray, setpoint_c: float) -> str:
     fed = x_mm > 0.01
     start = fed & (x_mm < 60.0)
@@ -89,15 +109,8 @@ def _kpis(t_c: np.ndarray, x_mm: np.ndarray, setpoint_c: float) -> str:
 
 def run_case(feed_mm_min: float, n_start_rpm: float, dwell_s: float, out: Path) -> str:
     """One weld of the paper profile; its line of the table."""
-    job = WeldJobSpec(
-        weld_id=f"start-v{feed_mm_min:g}-n{n_start_rpm:g}-d{dwell_s:g}",
-        material="pehd_6082",
-        feed_rate_mm_min=feed_mm_min,
-        temperature_setpoint_c=SETPOINT_C,
-        n_start_rpm=n_start_rpm,
-        seam_length_mm=200.0,
-        seed=0,
-    )
+    weld_id = f"start-v{feed_mm_min:g}-n{n_start_rpm:g}-d{dwell_s:g}"
+    job = _job(weld_id, "pehd_6082", feed_mm_min, SETPOINT_C, n_start_rpm=n_start_rpm)
     phase, series, x_mm = _weld(job, "paper", {"dwell_s": dwell_s}, out)
     return (
         f"{feed_mm_min:6.0f} {n_start_rpm:7.0f} {dwell_s:5.1f} {phase:>7} "
@@ -110,14 +123,8 @@ def run_gated(
     material: str, feed_mm_min: float, setpoint_c: float, band_k: float, out: Path
 ) -> str:
     """One weld of our profile with the feed-start band ``band_k``; its line of the table."""
-    job = WeldJobSpec(
-        weld_id=f"gate-{material}-v{feed_mm_min:g}-T{setpoint_c:g}-b{band_k:g}",
-        material=material,
-        feed_rate_mm_min=feed_mm_min,
-        temperature_setpoint_c=setpoint_c,
-        seam_length_mm=200.0,
-        seed=0,
-    )
+    weld_id = f"gate-{material}-v{feed_mm_min:g}-T{setpoint_c:g}-b{band_k:g}"
+    job = _job(weld_id, material, feed_mm_min, setpoint_c)
     phase, series, x_mm = _weld(job, "fpj", {"feed_start_band_k": band_k}, out)
     feed_s = float(series.axis_t_s[int(np.argmax(series.seam_position_mm > 0.01))])
     return (
