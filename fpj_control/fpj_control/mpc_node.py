@@ -43,6 +43,7 @@ from fpj_common.lockstep import LockstepParticipant
 from fpj_common.machine_profile import MachineProfile
 from fpj_common.params import ParamSpec, declare_machine_profile, declare_parameters
 from fpj_common.stamps import from_seconds, to_seconds
+from fpj_common.status_stream import WeldStatusSubscription
 from fpj_control.conversions import diagnostics_msg, sample_block
 from fpj_control.core.controller_common import ControllerStepResult
 from fpj_control.core.filters import SampleBlock
@@ -208,7 +209,8 @@ class MpcNode(Node):
                 sample.msg_type, sample.topic, self._sample_callback(sample), qos.SENSOR
             )
         self.create_subscription(AxisState, topics.AXIS_STATE, self._on_axis, qos.SENSOR)
-        self.create_subscription(WeldStatus, topics.WELD_STATUS, self._on_status, qos.STATUS)
+        #: the status subscription, re-created when a running weld's status stays silent
+        self.status_stream = WeldStatusSubscription(self, self._on_status)
         self.create_subscription(Setpoint, spec.setpoint_topic, self._on_setpoint, qos.COMMAND)
         self.timer = self.create_timer(self.settings.wake_s, self._step)
 
@@ -337,6 +339,9 @@ class MpcNode(Node):
             self.lockstep.ack(t, t + wake)
             return
         blocks, self._blocks = self._blocks, {s.key: [] for s in spec.samples}
+        if self.axis is not None:
+            known = "" if status is None else status.weld_id
+            self.status_stream.check(t, self.axis.weld_id, self.axis.phase, known)
         setpoint, clamp_reason = self.limited_setpoint()
         diag = {
             "controller": spec.controller,

@@ -18,6 +18,7 @@ from fpj_common.node_main import run_node
 from fpj_common.params import declare_parameters
 from fpj_common.phases import WeldPhase
 from fpj_common.stamps import from_seconds, to_seconds
+from fpj_common.status_stream import WeldStatusSubscription
 from fpj_interfaces.msg import AxisState, Setpoint, ThermalEstimate, ToolTemperature, WeldStatus
 from fpj_thermal.core.estimator import EstimatorConfig, ToolPassEstimator
 from fpj_thermal.core.fdm import SolverConfig
@@ -39,6 +40,8 @@ class TjEstimatorNode(Node):
         self.p = declare_parameters(self, PARAMS, build, self._apply)
         self.lockstep = LockstepParticipant(self, step_s=self.p["update_period_s"])
         self.phase, self.weld_id, self.x_mm, self.v_mm_min = WeldPhase.IDLE, "", 0.0, 0.0
+        #: the weld and phase of the newest axis state
+        self.axis_weld: tuple[str, int] = ("", WeldPhase.IDLE)
         self.job_material, self.job_targets = "", (NAN, NAN)
         self._ff_key: tuple = ()
         self._ff_value = NAN
@@ -51,7 +54,8 @@ class TjEstimatorNode(Node):
         self.pub_sp = self.create_publisher(Setpoint, topics.TEMPERATURE_SETPOINT, qos.COMMAND)
         self.create_subscription(ToolTemperature, topics.TOOL_TEMPERATURE, self._on_tf, qos.SENSOR)
         self.create_subscription(AxisState, topics.AXIS_STATE, self._on_axis, qos.SENSOR)
-        self.create_subscription(WeldStatus, topics.WELD_STATUS, self._on_status, qos.STATUS)
+        #: the status subscription, re-created when a running weld's status stays silent
+        self.status_stream = WeldStatusSubscription(self, self._on_status)
         self.timer = self.create_timer(self.p["update_period_s"], self._step)
 
     def _apply(self, p: dict[str, Any]) -> None:
@@ -81,6 +85,7 @@ class TjEstimatorNode(Node):
 
     def _on_axis(self, msg: AxisState) -> None:
         self.x_mm, self.v_mm_min = msg.seam_position_mm, msg.feed_rate_mm_min
+        self.axis_weld = (msg.weld_id, msg.phase)
 
     def _on_status(self, msg: WeldStatus) -> None:
         material = msg.job.material if msg.job.material else ""
@@ -147,6 +152,7 @@ class TjEstimatorNode(Node):
     def _step(self) -> None:
         period = self.p["update_period_s"]
         t = round(self.get_clock().now().nanoseconds * 1e-9 / period) * period
+        self.status_stream.check(t, *self.axis_weld, self.weld_id)
         if self.phase == WeldPhase.FEED:
             s = self.estimator.update(t, self.x_mm, self.v_mm_min)
             sp, ff_flag, unreachable = self._feedforward()

@@ -225,6 +225,7 @@ def _node_cases() -> list[FaultCase]:
                 Action("FEED", 4.5, "restart", participants.FORCE_MPC),
             ),
             machine=_NO_WAIT,
+            quick=True,
         ),
         FaultCase(
             "fmpc-crash",
