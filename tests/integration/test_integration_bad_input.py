@@ -66,6 +66,9 @@ def test_graph_refuses_an_unusable_output_folder_before_any_node(tmp_path: Path)
         ["--rtf", "0.001"],
         ["--feed-rate", "nan"],
         ["--force", "inf"],
+        ["--feed-start-band", "-1"],
+        ["--feed-start-band", "500"],
+        ["--feed-start-band", "nan"],
     ],
 )
 def test_fpj_weld_bad_options_one_line_no_weld(tmp_path: Path, args: list[str]) -> None:

@@ -75,6 +75,22 @@ def test_graph_gives_the_machine_each_profiles_start_sequence() -> None:
     assert band(controller_profile="paper", machine={"feed_start_band_k": 30.0}) == 30.0
 
 
+@pytest.mark.parametrize(
+    ("args", "band_k"),
+    [
+        ([], 50.0),
+        (["--controller-profile", "paper"], 0.0),
+        (["--feed-start-band", "0"], 0.0),
+        (["--controller-profile", "paper", "--feed-start-band", "30"], 30.0),
+    ],
+)
+def test_weld_gives_the_machine_its_feed_start_band(args: list[str], band_k: float) -> None:
+    from fpj_studies.graph import machine_parameters
+
+    options = weld_main.graph_options(weld_main.build_parser().parse_args(args), Path("x"))
+    assert machine_parameters(options)["feed_start_band_k"] == band_k
+
+
 def test_campaign_profiles_option(tmp_path: Path, capsys) -> None:
     args = campaign.build_parser().parse_args([])
     assert args.profiles == "paper,fpj"

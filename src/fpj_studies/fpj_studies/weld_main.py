@@ -12,7 +12,7 @@ import argparse
 import math
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from fpj_common.jobs import WeldJobSpec
@@ -35,13 +35,25 @@ EXIT_OK, EXIT_ABORTED, EXIT_ERROR = 0, 1, 2
 RTF_MIN, RTF_MAX = next((p.min, p.max) for p in SPECS if p.name == "real_time_factor")
 
 
-def real_time_factor(text: str) -> float:
-    """An argparse type: a real-time factor within the machine's range."""
-    value = finite_float(text)
-    if not RTF_MIN <= value <= RTF_MAX:
-        msg = f"must lie in [{RTF_MIN:g}, {RTF_MAX:g}] (sim s per wall s), got {text}"
-        raise argparse.ArgumentTypeError(msg)
-    return value
+#: the machine's ``feed_start_band_k`` range
+BAND_MIN_K, BAND_MAX_K = next((p.min, p.max) for p in SPECS if p.name == "feed_start_band_k")
+
+
+def _within(low: float, high: float, unit: str) -> Callable[[str], float]:
+    def parse(text: str) -> float:
+        value = finite_float(text)
+        if not low <= value <= high:
+            msg = f"must lie in [{low:g}, {high:g}] ({unit}), got {text}"
+            raise argparse.ArgumentTypeError(msg)
+        return value
+
+    return parse
+
+
+#: an argparse type: a real-time factor within the machine's range
+real_time_factor = _within(RTF_MIN, RTF_MAX, "sim s per wall s")
+#: an argparse type: a feed-start band within the machine's range
+feed_start_band = _within(BAND_MIN_K, BAND_MAX_K, "K")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -75,6 +87,14 @@ def build_parser() -> argparse.ArgumentParser:
         choices=CONTROLLER_PROFILES,
         default=DEFAULT_PROFILE,
         help="both MPCs: fpj (ours) or paper (the paper's controller, docs/control.md)",
+    )
+    control.add_argument(
+        "--feed-start-band",
+        type=feed_start_band,
+        default=None,
+        metavar="K",
+        help="the machine starts the feed once T_F >= T_set - K (0: after the force dwell "
+        "alone); default: the profile's start (fpj 50, paper 0; docs/control.md)",
     )
     run = parser.add_argument_group("run")
     run.add_argument(
@@ -146,6 +166,22 @@ def report_run(run: WeldRun, output: Path) -> Path:
     return png
 
 
+def graph_options(args: argparse.Namespace, bags: Path) -> GraphOptions:
+    """The in-process graph of the parsed options, its bags in ``bags``."""
+    return GraphOptions(
+        output_dir=bags,
+        clock_mode="realtime" if args.realtime else "lockstep",
+        real_time_factor=args.rtf,
+        storage=args.storage,
+        executor=args.executor,
+        log_level="info" if args.verbose else "warn",
+        controller_profile=args.controller_profile,
+        machine={}
+        if args.feed_start_band is None
+        else {"feed_start_band_k": args.feed_start_band},
+    )
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the weld; exit 0 when DONE, 1 when aborted, 2 on an error."""
     args = build_parser().parse_args(argv)
@@ -154,15 +190,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         if problem := output_dir_problem(output / "bags"):
             raise GraphError(problem)  # before anything runs: a weld never goes unrecorded
-        options = GraphOptions(
-            output_dir=output / "bags",
-            clock_mode="realtime" if args.realtime else "lockstep",
-            real_time_factor=args.rtf,
-            storage=args.storage,
-            executor=args.executor,
-            log_level="info" if args.verbose else "warn",
-            controller_profile=args.controller_profile,
-        )
+        options = graph_options(args, output / "bags")
         print(f"fpj-weld: {job.material}, v={job.feed_rate_mm_min:g} mm/min, ", end="")
         print(
             f"F_set={job.force_setpoint_n:g} N, T_set={job.temperature_setpoint_c:g} °C, ", end=""
