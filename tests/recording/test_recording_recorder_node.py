@@ -161,3 +161,26 @@ def test_unwritable_output_logs_and_keeps_running(
     assert "not recorded" in errors[0] and "cannot create bag" in errors[0]
     assert recorder.bag_states["w-2"].state == "not_recorded"
     assert profile_for(topics.WELD_STATUS) is qos.STATUS
+
+
+def test_transient_local_topics_are_read_live_only_and_stated_as_offered(
+    executor: Any, spin: Any, make_recorder: Any, ros_context: Any, tmp_path: Path
+) -> None:
+    """A late-joining transient-local reader can get nothing (Fast DDS #3822): read volatile."""
+    from rclpy.qos import DurabilityPolicy
+    from rosbags.interfaces import QosDurability
+
+    from fpj_interfaces.msg import LockstepAck
+
+    recorder = make_recorder(tmp_path)
+    script = rclpy.create_node("script_qos", context=ros_context)
+    executor.add_node(script)
+    script.create_publisher(WeldStatus, topics.WELD_STATUS, qos.STATUS)
+    script.create_publisher(LockstepAck, topics.LOCKSTEP_ACK, qos.LOCKSTEP)
+    wanted = (topics.WELD_STATUS, topics.LOCKSTEP_ACK)
+    assert spin(executor, lambda: all(t in recorder._subs for t in wanted))
+    for topic in wanted:
+        assert profile_for(topic).durability == DurabilityPolicy.TRANSIENT_LOCAL
+        assert recorder._subs[topic].qos_profile.durability == DurabilityPolicy.VOLATILE
+        (offered,) = recorder.recording._types[topic][1]  # what the bag says the writers offer
+        assert offered.durability == QosDurability.TRANSIENT_LOCAL

@@ -46,6 +46,22 @@ LOCKSTEP = QoSProfile(
 )
 
 
+def live_only(profile: QoSProfile) -> QoSProfile:
+    """``profile`` with volatile durability: no writer history, the samples from the match on.
+
+    A volatile reader matches a transient-local writer. The weld recorder and a re-created
+    status subscription (``fpj_common.status_stream``) read the transient-local topics so:
+    a late-joining transient-local reader of Fast DDS can stay without any sample of a
+    matched writer (eProsima/Fast-DDS issue #3822; docs/safety.md).
+    """
+    return QoSProfile(
+        history=profile.history,
+        depth=profile.depth,
+        reliability=profile.reliability,
+        durability=DurabilityPolicy.VOLATILE,
+    )
+
+
 def profile_for(topic: str) -> QoSProfile:
     """The profile of an fpj topic (subscribers that must match every publisher use it)."""
     if topic == topics.WELD_STATUS:

@@ -17,7 +17,6 @@ from collections.abc import Callable
 from typing import Any
 
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile
 
 from fpj_common import qos, topics
 from fpj_common.phases import RUNNING
@@ -26,12 +25,7 @@ from fpj_interfaces.msg import WeldStatus
 #: a running weld's status silent this long (sim s): the subscription is re-created
 STATUS_SILENT_RESUBSCRIBE_S = 0.2
 #: the status profile without the writer's history (what a re-created subscription uses)
-LIVE_STATUS = QoSProfile(
-    history=qos.STATUS.history,
-    depth=qos.STATUS.depth,
-    reliability=qos.STATUS.reliability,
-    durability=DurabilityPolicy.VOLATILE,
-)
+LIVE_STATUS = qos.live_only(qos.STATUS)
 
 
 class WeldStatusSubscription:

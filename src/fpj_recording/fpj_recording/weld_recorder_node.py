@@ -2,7 +2,8 @@
 
 Thin node around :class:`fpj_recording.bag.recording.WeldRecording`: it discovers topics
 (``include`` / ``exclude`` globs, default ``/fpj/**``) on a wall timer, subscribes with
-``raw=True`` and the QoS of ``fpj_common.qos``, and stamps every message with the node clock
+``raw=True`` and the QoS of ``fpj_common.qos`` read live-only (``qos.live_only``: volatile, the
+bag still states the writers' profile), and stamps every message with the node clock
 (sim time under ``use_sim_time``). What became of each weld's bag (recording, closed,
 truncated, not recorded, with the path and the reason) goes to ``/diagnostics`` as a
 ``DiagnosticStatus`` named ``weld_recorder``. A problem of one weld (a bag that cannot be
@@ -180,10 +181,12 @@ class WeldRecorder(Node):
                 self.get_logger().error(f"cannot record {topic} ({types[0]}): {exc}")
                 self._subs[topic] = None
                 continue
-            profile = profile_for(topic)
+            profile = profile_for(topic)  # the writers' QoS, as the bag states it
             self.recording.add_topic(topic, types[0], [to_bag_qos(profile)])
+            # read live-only: a weld's bag needs its messages from the recorder's start on,
+            # and a late-joining transient-local reader can stay without a writer's samples
             self._subs[topic] = self.create_subscription(
-                msg_class, topic, self._callback(topic), profile, raw=True
+                msg_class, topic, self._callback(topic), qos.live_only(profile), raw=True
             )
 
     def _callback(self, topic: str) -> Any:
