@@ -16,7 +16,6 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from fpj_common.jobs import WeldJobSpec
 from fpj_common.materials import get_combination
 from fpj_common.phases import WeldPhase
 from fpj_control.core.force_controller import ForceController
@@ -54,15 +53,7 @@ def _weld(row: CampaignRow, profile: str) -> WeldTrace:
         if profile == "paper"
         else load_temperature_model(default_model_path(slow_mode=True))
     )
-    job = WeldJobSpec(
-        material=row.material,
-        feed_rate_mm_min=row.feed_rate_mm_min,
-        temperature_setpoint_c=row.temperature_setpoint_c,
-        force_setpoint_n=row.force_setpoint_n,
-        n_start_rpm=row.n_start_rpm,
-        seam_length_mm=200.0,
-        seed=0,
-    )
+    job = row.job(seam_length_mm=200.0, seed=0)
     controller = TemperatureController(temperature_config(profile, model=model))
     base = MachineConfig()
     band_k = start_sequence(profile).feed_start_band_k  # the profile's start, as the graph's

@@ -29,6 +29,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
+from fpj_common.jobs import WeldJobSpec
 from fpj_control.core.profiles import CONTROLLER_PROFILES
 from fpj_recording.bag.recording import output_dir_problem
 from fpj_studies.checks import (
@@ -112,6 +113,19 @@ class CampaignRow:
     def name(self) -> str:
         """Weld id of the row, e.g. ``T4-v450-T240``."""
         return f"T{self.table}-v{self.feed_rate_mm_min:g}-T{self.temperature_setpoint_c:g}"
+
+    def job(self, *, seam_length_mm: float, seed: int, weld_id: str = "") -> WeldJobSpec:
+        """The row's weld job (weld id: the row's name unless given)."""
+        return WeldJobSpec(
+            weld_id=weld_id or self.name,
+            material=self.material,
+            feed_rate_mm_min=self.feed_rate_mm_min,
+            force_setpoint_n=self.force_setpoint_n,
+            temperature_setpoint_c=self.temperature_setpoint_c,
+            n_start_rpm=self.n_start_rpm,
+            seam_length_mm=seam_length_mm,
+            seed=seed,
+        )
 
 
 @dataclass(frozen=True)
@@ -200,22 +214,12 @@ def run_row(
 
     ``domain_id`` is the ROS domain of the graph (``None``: ``ROS_DOMAIN_ID``).
     """
-    from fpj_common.jobs import WeldJobSpec
     from fpj_recording.bag.analysis import load_weld_series, weld_report
     from fpj_recording.bag.errors import BagError
     from fpj_recording.bag.reader import WeldBagReader
     from fpj_studies.graph import GraphOptions, InProcessGraph
 
-    job = WeldJobSpec(
-        weld_id=row.name,
-        material=row.material,
-        feed_rate_mm_min=row.feed_rate_mm_min,
-        force_setpoint_n=row.force_setpoint_n,
-        temperature_setpoint_c=row.temperature_setpoint_c,
-        n_start_rpm=row.n_start_rpm,
-        seam_length_mm=seam_length_mm,
-        seed=seed,
-    )
+    job = row.job(seam_length_mm=seam_length_mm, seed=seed)
     domain = domain_id if domain_id is not None else int(os.environ.get("ROS_DOMAIN_ID", "0"))
     options = GraphOptions(output_dir=output_dir, domain_id=domain, controller_profile=profile)
     with InProcessGraph(options) as graph:

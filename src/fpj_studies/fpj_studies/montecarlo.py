@@ -161,7 +161,6 @@ def settling_distance_mm(series: Any, setpoint_c: float, run_out_mm: float = 10.
 
 def run_weld(spec: WeldSpec, *, domain_id: int | None = None) -> dict[str, Any]:
     """Run one weld of a study in this process (own graph, ``domain_id``): its CSV line."""
-    from fpj_common.jobs import WeldJobSpec
     from fpj_recording.bag.analysis import load_weld_series, weld_report
     from fpj_recording.bag.errors import BagError
     from fpj_recording.bag.reader import WeldBagReader
@@ -197,16 +196,7 @@ def run_weld(spec: WeldSpec, *, domain_id: int | None = None) -> dict[str, Any]:
     if spec.bag_dir is not None:
         shutil.rmtree(spec.bag_dir, ignore_errors=True)  # what a killed earlier attempt left
         spec.bag_dir.mkdir(parents=True)
-    job = WeldJobSpec(
-        weld_id=spec.weld_id,
-        material=row.material,
-        feed_rate_mm_min=row.feed_rate_mm_min,
-        force_setpoint_n=row.force_setpoint_n,
-        temperature_setpoint_c=row.temperature_setpoint_c,
-        n_start_rpm=row.n_start_rpm,
-        seam_length_mm=spec.seam_length_mm,
-        seed=spec.seed,
-    )
+    job = row.job(seam_length_mm=spec.seam_length_mm, seed=spec.seed, weld_id=spec.weld_id)
     controllers = profile_parameters(spec.profile)
     options = GraphOptions(
         output_dir=spec.bag_dir,
