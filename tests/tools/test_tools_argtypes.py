@@ -9,7 +9,14 @@ import pytest
 
 from fpj_studies import campaign, identify_force, weld_main
 from fpj_tools import sysid_main
-from fpj_tools.argtypes import SEED_MAX, bounded_int, finite_float, float_above, seed_int
+from fpj_tools.argtypes import (
+    SEED_MAX,
+    bounded_int,
+    finite_float,
+    float_above,
+    float_between,
+    seed_int,
+)
 
 
 def test_seed_range() -> None:
@@ -36,6 +43,15 @@ def test_float_above_refuses_the_bound_unless_inclusive() -> None:
     assert non_negative("0") == 0.0
     with pytest.raises(argparse.ArgumentTypeError, match=r"must be >= 0, got '-0.1'"):
         non_negative("-0.1")
+
+
+def test_float_between_takes_both_bounds_and_names_the_unit() -> None:
+    band = float_between(0.0, 200.0, "K")
+    assert band("0") == 0.0 and band("200") == 200.0
+    with pytest.raises(argparse.ArgumentTypeError, match=r"must lie in \[0, 200\] \(K\), got 201"):
+        band("201")
+    with pytest.raises(argparse.ArgumentTypeError, match="finite"):
+        band("nan")
 
 
 def test_calibrate_plant_refuses_a_negative_friction_coefficient(capsys) -> None:

@@ -203,7 +203,7 @@ class InProcessGraph:
         try:
             self.machine = MachineNode(
                 context=self.context,
-                parameter_overrides=_overrides(machine_parameters(options), {}),
+                parameter_overrides=_overrides({}, machine_parameters(options)),
             )
             self.force_mpc = ForceMpcNode(
                 context=self.context, parameter_overrides=_overrides(mpc, options.force_mpc)

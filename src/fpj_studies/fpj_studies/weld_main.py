@@ -12,7 +12,7 @@ import argparse
 import math
 import sys
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 
 from fpj_common.jobs import WeldJobSpec
@@ -28,32 +28,17 @@ from fpj_sim.node_params import SPECS
 from fpj_studies.checks import kpi_checks, recording_check
 from fpj_studies.errors import GraphError, StudiesError
 from fpj_studies.graph import GraphOptions, InProcessGraph, Progress, WeldRun
-from fpj_tools.argtypes import finite_float, seed_int
+from fpj_tools.argtypes import finite_float, float_between, seed_int
 
 EXIT_OK, EXIT_ABORTED, EXIT_ERROR = 0, 1, 2
 #: the machine's ``real_time_factor`` range (``fpj_sim.node_params``)
 RTF_MIN, RTF_MAX = next((p.min, p.max) for p in SPECS if p.name == "real_time_factor")
-
-
 #: the machine's ``feed_start_band_k`` range
 BAND_MIN_K, BAND_MAX_K = next((p.min, p.max) for p in SPECS if p.name == "feed_start_band_k")
-
-
-def _within(low: float, high: float, unit: str) -> Callable[[str], float]:
-    def parse(text: str) -> float:
-        value = finite_float(text)
-        if not low <= value <= high:
-            msg = f"must lie in [{low:g}, {high:g}] ({unit}), got {text}"
-            raise argparse.ArgumentTypeError(msg)
-        return value
-
-    return parse
-
-
 #: an argparse type: a real-time factor within the machine's range
-real_time_factor = _within(RTF_MIN, RTF_MAX, "sim s per wall s")
+real_time_factor = float_between(RTF_MIN, RTF_MAX, "sim s per wall s")
 #: an argparse type: a feed-start band within the machine's range
-feed_start_band = _within(BAND_MIN_K, BAND_MAX_K, "K")
+feed_start_band = float_between(BAND_MIN_K, BAND_MAX_K, "K")
 
 
 def build_parser() -> argparse.ArgumentParser:

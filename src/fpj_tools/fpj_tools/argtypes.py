@@ -57,3 +57,16 @@ def float_above(low: float, *, inclusive: bool = False, unit: str = "") -> Calla
         return value
 
     return parse
+
+
+def float_between(low: float, high: float, unit: str) -> Callable[[str], float]:
+    """An argparse type: a finite number in ``[low, high]`` (``unit`` names it in the error)."""
+
+    def parse(text: str) -> float:
+        value = finite_float(text)
+        if not low <= value <= high:
+            msg = f"must lie in [{low:g}, {high:g}] ({unit}), got {text}"
+            raise argparse.ArgumentTypeError(msg)
+        return value
+
+    return parse
