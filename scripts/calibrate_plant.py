@@ -7,6 +7,7 @@ Usage (in the workspace, ``source scripts/env.sh``)::
     python scripts/calibrate_plant.py --friction-velocity-coeff 0.6 --friction-reference-rpm 150
     python scripts/calibrate_plant.py --disturbances DIR  # friction variation, tool run-out
     python scripts/calibrate_plant.py --disturbances DIR --friction-correlation-mm 5
+    python scripts/calibrate_plant.py --table3-weight 3   # Table 3 in the objective too
     python scripts/calibrate_plant.py --check             # only print the targets as they are
     python scripts/calibrate_plant.py --check --friction-velocity-coeff 0.7   # what if: the
         # targets with another fixed physical parameter on every row, nothing recalibrated
@@ -31,6 +32,7 @@ from dataclasses import replace
 from pathlib import Path
 
 from fpj_common.materials import get_combination
+from fpj_control.core.sysid import TABLE3_KAPPA_FIT_PERCENT
 from fpj_sim.core.config import MachineConfig
 from fpj_sim.core.plant import PlantParams
 from fpj_sim.core.plant_table import PLANT_TABLE, TOOL_RUNOUT_MM
@@ -46,6 +48,7 @@ from fpj_studies.plant_calibration import (
     scale_friction_variation,
     set_friction_correlation,
     summary,
+    table2_steady_offsets,
     write_disturbances,
     write_runout,
     write_table,
@@ -91,6 +94,15 @@ def main(argv: list[str] | None = None) -> int:
         "variation (one number, docs/sim.md) before the pass; default: the database's",
     )
     parser.add_argument("--max-evaluations", type=int, default=40, help="per round")
+    parser.add_argument(
+        "--table3-weight",
+        type=float_above(0.0, inclusive=True),
+        default=0.0,
+        metavar="W",
+        help="also fit the network so that Table 2 itself describes the simulated protocol "
+        "with Table 3's kappa_fit (weight of its NRMSE excess per set; 0 = Table 2 only, "
+        "the committed calibration; docs/sim.md)",
+    )
     parser.add_argument("--rounds", type=int, default=2, help="record / surrogate-fit rounds")
     parser.add_argument(
         "--tip-lag-s",
@@ -153,7 +165,10 @@ def main(argv: list[str] | None = None) -> int:
         print("calibrating the PE-HD / 6082 thermal network against Table 2 ...", flush=True)
         start = with_fixed_inputs(rows[REFERENCE], args)
         best, _ = calibrate_thermal(
-            start, max_evaluations=args.max_evaluations, rounds=args.rounds
+            start,
+            max_evaluations=args.max_evaluations,
+            rounds=args.rounds,
+            table3_weight=args.table3_weight,
         )
         rows[REFERENCE] = best
         for name in PLANT_TABLE:
@@ -166,13 +181,21 @@ def main(argv: list[str] | None = None) -> int:
     print("\n".join(summary(fit)))
     reach = reachability(rows)
     print("\n".join(reachability_lines(reach)))
+    offsets = table2_steady_offsets(rows[REFERENCE])
+    print("Table 2's steady T_F minus T_set at the plant's steady speed and torque, Table 4:")
+    print("  " + ", ".join(f"{v:.0f}/{t:.0f} {d:+.1f} K" for v, t, d in offsets))
     ok_fit = all(abs(e) <= 0.10 for e in fit.relative_errors) and all(
         80.0 <= k <= 97.0 for k in fit.fit.kappa_fit_percent
     )
     ok_reach = all(150.0 <= n <= 1200.0 for *_, n in reach)
+    reference = fit.reference.kappa_fit_percent
+    ok_table3 = min(reference) >= min(TABLE3_KAPPA_FIT_PERCENT) - 5.0
     print(
         f"targets: sysid {'met' if ok_fit else 'MISSED'}, reachability "
-        f"{'met' if ok_reach else 'MISSED'}"
+        f"{'met' if ok_reach else 'MISSED'}; not a target: Table 2 on the protocol "
+        f"{min(reference):.1f}-{max(reference):.1f} % against Table 3's "
+        f"{min(TABLE3_KAPPA_FIT_PERCENT):.1f}-{max(TABLE3_KAPPA_FIT_PERCENT):.1f} % "
+        f"({'within' if ok_table3 else 'MISSED by more than'} 5 points)"
     )
     return 0 if ok_fit and ok_reach else 1
 

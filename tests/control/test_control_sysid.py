@@ -3,13 +3,16 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
 
 from fpj_control.core.sysid import (
+    TABLE3_KAPPA_FIT_PERCENT,
     IdentificationError,
     IdentificationSet,
+    evaluate_model,
     fit_temperature_model,
     fit_two_mode_model,
     kappa_fit_percent,
@@ -78,6 +81,25 @@ def test_euler_model_reproduces_its_own_data() -> None:
     np.testing.assert_allclose(model, s.temperature_c, rtol=1e-9, atol=1e-9)
     assert nrmse(s.temperature_c, model) < 1e-9
     assert kappa_fit_percent(s.temperature_c, model) == pytest.approx(100.0)
+
+
+def test_evaluate_model_is_the_fit_quality_of_a_given_model() -> None:
+    """Table 3's form: a model on sets it was not fitted to (eq. (13)-(14)), nothing fitted."""
+    sets = [_synthetic_set(k, row, noise_c=1.0) for k, row in enumerate(TABLE1)]
+    own = evaluate_model(sets, TABLE2_PEHD_6082)  # the sets' own model: only the noise is left
+    assert own.params is TABLE2_PEHD_6082 and own.set_names == tuple(s.name for s in sets)
+    for s, kappa in zip(sets, own.kappa_fit_percent, strict=True):
+        model = simulate_euler(
+            TABLE2_PEHD_6082, s.time_s, s.power_w, s.feed_rate_mm_min, s.temperature_c[0]
+        )
+        assert kappa == pytest.approx(kappa_fit_percent(s.temperature_c, model))
+    assert 90.0 < min(own.kappa_fit_percent) < 100.0
+    hotter = replace(TABLE2_PEHD_6082, c1_c_per_w=0.275)  # 10 % more gain: a worse fit
+    assert max(evaluate_model(sets, hotter).kappa_fit_percent) < min(own.kappa_fit_percent)
+    assert len(TABLE3_KAPPA_FIT_PERCENT) == len(TABLE1)
+    assert (min(TABLE3_KAPPA_FIT_PERCENT), max(TABLE3_KAPPA_FIT_PERCENT)) == (85.54, 96.06)
+    with pytest.raises(IdentificationError, match="no identification sets"):
+        evaluate_model([], TABLE2_PEHD_6082)
 
 
 @pytest.mark.slow  # whole protocol / plot runs, seconds

@@ -30,11 +30,13 @@ from fpj_studies.plant_calibration import (
     RecordedSet,
     identify,
     reachability,
+    record_protocol,
     required_speed_rpm,
     runout_factor,
     scale_friction_variation,
     set_friction_correlation,
     steady_temperature_c,
+    surrogate_reference_nrmse,
     surrogate_tip_c,
     write_disturbances,
     write_runout,
@@ -57,6 +59,18 @@ def test_ideal_plant_is_identified_almost_exactly() -> None:
     fit = identify(MachineConfig(plant_model="ideal"), seed=1)
     assert all(abs(e) <= 0.06 for e in fit.relative_errors), fit.relative_errors
     assert min(fit.fit.kappa_fit_percent) > 97.0
+    # Table 3's form: Table 2 itself on the same sets (here it is the plant)
+    assert min(fit.reference.kappa_fit_percent) > 97.0
+
+
+def test_table2_on_the_surrogate_is_table3s_form_per_set() -> None:
+    """What ``--table3-weight`` adds to the objective: Table 2's NRMSE on the surrogate."""
+    recorded = record_protocol(MachineConfig(), seed=1)
+    pehd = PLANT_TABLE["pehd_6082"]
+    errors = surrogate_reference_nrmse(pehd, recorded)
+    assert errors.shape == (len(recorded),) and np.all((errors > 0.0) & (errors < 1.0))
+    rejected = surrogate_reference_nrmse(replace(pehd, zone_capacity_j_k=0.05), recorded)
+    assert np.all(np.isnan(rejected))
 
 
 @pytest.mark.parametrize("material", sorted(PLANT_TABLE))

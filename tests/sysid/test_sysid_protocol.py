@@ -25,7 +25,7 @@ msgs = pytest.importorskip("fpj_interfaces.msg")
 if not hasattr(msgs, "WeldStatus"):  # the source folder seen as a namespace package
     pytest.skip("fpj_interfaces not built: source scripts/env.sh", allow_module_level=True)
 
-from fpj_control.core.sysid import FitResult, fit_temperature_model  # noqa: E402
+from fpj_control.core.sysid import FitResult, evaluate_model, fit_temperature_model  # noqa: E402
 from fpj_control.core.temperature_model import (  # noqa: E402
     TABLE2_PEHD_6082,
     default_model_path,
@@ -186,6 +186,20 @@ def test_cli_writes_the_model_the_mpc_loads_and_the_plot(
     assert model.fit["summed_nrmse"] == pytest.approx(noisy_fit.summed_nrmse)
     assert "κ_fit" in cli_fit.stdout and "c1 °C/W" in cli_fit.stdout
     assert cli_fit.plot.stat().st_size > 10_000
+
+
+def test_cli_prints_the_papers_table2_on_the_same_sets_beside_table3(
+    cli_fit: CliFit, noisy_bags: list[Path]
+) -> None:
+    """Table 3's own comparison (the paper's model on the welds), for PE-HD / 6082 bags."""
+    sets, _ = load_sets(noisy_bags, StationaryWindowConfig())
+    reference = evaluate_model(sets, TABLE2_PEHD_6082)
+    _, _, tail = cli_fit.stdout.partition("the paper's Table 2 on these sets")
+    assert tail, cli_fit.stdout
+    assert "85.5–96.1 %" in tail
+    row = next(line for line in tail.splitlines() if line.startswith("κ_fit %"))
+    printed = [float(k) for k in row.split()[2:]]
+    assert printed == pytest.approx(reference.kappa_fit_percent, abs=0.006)
 
 
 @dataclass(frozen=True)

@@ -39,6 +39,8 @@ TAU_RANGE_S = (0.5, 200.0)
 FAST_TAU_RANGE_S = (0.05, 200.0)
 #: largest slow fraction beta the fit may return
 SLOW_FRACTION_MAX = 0.99
+#: Table 3 of the paper: κ_fit of Table 2's eq. (7) on the measured PS1–PS10, %
+TABLE3_KAPPA_FIT_PERCENT = (85.54, 87.92, 85.84, 91.78, 93.23, 95.23, 96.06, 88.50, 91.74, 88.65)
 
 
 class IdentificationError(ControlError):
@@ -230,6 +232,22 @@ def fit_two_mode_model(
     if not best_cost < base.summed_nrmse:
         return base
     return _fit_result(sets, _params(best_x))
+
+
+def evaluate_model(sets: Sequence[IdentificationSet], params: TemperatureModelParams) -> FitResult:
+    """NRMSE and κ_fit of a given model on the sets, eq. (13)–(14); nothing is fitted.
+
+    Each set is simulated as in the fit (explicit Euler on its measured power from its first
+    measured temperature). The paper's Table 3 is this form for Table 2 on its measured
+    PS1–PS10 (:data:`TABLE3_KAPPA_FIT_PERCENT`).
+
+    Raises:
+        IdentificationError: no sets, or a set without temperature excitation.
+    """
+    if not sets:
+        msg = "no identification sets given"
+        raise IdentificationError(msg)
+    return _fit_result(sets, params)
 
 
 def _check_sets(sets: Sequence[IdentificationSet]) -> None:

@@ -29,11 +29,16 @@ import numpy as np
 
 from fpj_common.materials import ProcessDisturbances
 from fpj_control.core.sysid import (
+    TABLE3_KAPPA_FIT_PERCENT,
     FitResult,
     IdentificationError,
     IdentificationSet,
+    evaluate_model,
     fit_temperature_model,
+    nrmse,
+    simulate_euler,
 )
+from fpj_control.core.temperature_model import TABLE2_PEHD_6082, steady_state_temperature_c
 from fpj_sim.core.config import MachineConfig
 from fpj_sim.core.machine import MachineSim, Phase, TickOutput
 from fpj_sim.core.materials import (
@@ -86,10 +91,18 @@ MAX_SURROGATE_SUBSTEPS = 8
 
 @dataclass(frozen=True)
 class ProtocolFit:
-    """Eq. (7) identified on the plant, and the hottest T_F of the protocol."""
+    """Eq. (7) identified on the plant, Table 2 on the same sets, the protocol's hottest T_F.
+
+    Attributes:
+        fit: eq. (7) fitted to the plant's PS1–PS10 (compare with Table 2).
+        max_temperature_c: the hottest T_F of each set, degC.
+        reference: Table 2 itself on the same sets, nothing fitted (compare its κ_fit
+            with Table 3, which is Table 2 on the paper's measured PS1–PS10).
+    """
 
     fit: FitResult
     max_temperature_c: tuple[float, ...]
+    reference: FitResult
 
     @property
     def values(self) -> tuple[float, float, float, float, float]:
@@ -163,7 +176,9 @@ def identify(config: MachineConfig, *, seed: int = 1) -> ProtocolFit:
         data, top = protocol_set(config, ps, seed=seed + k)
         sets.append(data)
         hottest.append(top)
-    return ProtocolFit(fit_temperature_model(sets), tuple(hottest))
+    return ProtocolFit(
+        fit_temperature_model(sets), tuple(hottest), evaluate_model(sets, TABLE2_PEHD_6082)
+    )
 
 
 def torque_nm(
@@ -238,6 +253,29 @@ def reachability(table: dict[str, PlantParams]) -> list[tuple[str, str, float, f
     for tab, material, force, v, setpoint in paper_rows():
         n = required_speed_rpm(get_preset(material), table[material], force, v, setpoint)
         out.append((tab, material, v, setpoint, n))
+    return out
+
+
+def table2_steady_offsets(params: PlantParams) -> list[tuple[float, float, float]]:
+    """(v, T_set, Table 2's steady T_F minus T_set) at the plant's steady state, Table 4.
+
+    Per PE-HD / 6082 row: the speed and torque at which the plant holds T_set at F_set
+    (:func:`required_speed_rpm`, :func:`torque_nm`), and the temperature at which eq. (7)
+    with Table 2 would come to rest with them. Positive: Table 2 expects more heat from that
+    power than the plant gives, so the paper's MPC, which predicts with Table 2, expects
+    its heat-up to end sooner than it does.
+    """
+    preset = get_preset("pehd_6082")
+    out = []
+    for tab, _material, force, v, setpoint in paper_rows():
+        if tab != "4":
+            continue
+        n = required_speed_rpm(preset, params, force, v, setpoint)
+        torque = torque_nm(preset, params, force, setpoint, n)
+        rest = steady_state_temperature_c(
+            TABLE2_PEHD_6082, speed_rpm=n, torque_nm=torque, feed_rate_mm_min=v
+        )
+        out.append((v, setpoint, rest - setpoint))
     return out
 
 
@@ -407,6 +445,32 @@ def surrogate_fit(params: PlantParams, recorded: Sequence[RecordedSet]) -> FitRe
     return fit_temperature_model(sets)
 
 
+def surrogate_reference_nrmse(params: PlantParams, recorded: Sequence[RecordedSet]) -> np.ndarray:
+    """NRMSE of Table 2 itself on the surrogate's T_F per set (Table 3's form, eq. (13)).
+
+    The window and the drive are :func:`surrogate_fit`'s; Table 2 starts from the
+    surrogate's first T_F in the window. NaN for a trial the surrogate rejects.
+    """
+    out = []
+    for data in recorded:
+        temps = surrogate_tip_c(params, data)
+        keep = data.feeding & (data.position_mm >= 60.0) & (data.position_mm <= 190.0)
+        measured = temps[keep]
+        if not np.all(np.isfinite(measured)):
+            out.append(math.nan)
+            continue
+        model = simulate_euler(
+            TABLE2_PEHD_6082,
+            data.time_s[keep],
+            data.power_w[keep],
+            data.feed_rate_mm_min,
+            float(measured[0]),
+            AMBIENT_C,
+        )
+        out.append(nrmse(measured, model))
+    return np.asarray(out)
+
+
 def _values(fit: FitResult) -> np.ndarray:
     p = fit.params
     return np.array([p.c1_c_per_w, p.c2_c_min_per_mm, p.c3_c_min2_per_mm2, p.c4, p.tau_s])
@@ -419,6 +483,7 @@ def calibrate_thermal(
     rounds: int = 2,
     report: Callable[[str], None] | None = print,
     max_evaluations: int = 120,
+    table3_weight: float = 0.0,
 ) -> tuple[PlantParams, ProtocolFit]:
     """Adjust :data:`CALIBRATED_FIELDS` until the protocol fit on the machine returns Table 2.
 
@@ -428,10 +493,15 @@ def calibrate_thermal(
     target shifted by the machine-vs-surrogate difference of the round (space mapping), and
     a penalty that keeps 150 mm/min at 220 degC reachable with headroom. The result of the
     last round is checked on the machine (:func:`identify`).
+
+    ``table3_weight > 0`` adds Table 3 to the objective: per set, the weight times Table 2's
+    NRMSE on the surrogate minus the paper's (1 − κ_fit / 100 of Table 3), so that Table 2
+    also describes the plant's protocol as well as it described the paper's welds.
     """
     from scipy import optimize
 
     table2 = np.asarray(TABLE2_VALUES)
+    table3_nrmse = 1.0 - np.asarray(TABLE3_KAPPA_FIT_PERCENT) / 100.0
     params = start
     preset = get_preset("pehd_6082")
     machine_fit = identify(MachineConfig(plant_params=params), seed=seed)
@@ -453,7 +523,11 @@ def calibrate_thermal(
                 errors = np.full(len(table2), 10.0)
             n_low = required_speed_rpm(preset, trial, 2000.0, 150.0, 220.0)
             reach = max(0.0, (REACH_MARGIN_RPM - n_low) / REACH_MARGIN_RPM)
-            return np.asarray([*(3.0 * errors), 10.0 * reach])
+            table3: list[float] = []
+            if table3_weight > 0.0:
+                excess = surrogate_reference_nrmse(trial, recorded) - table3_nrmse
+                table3 = (table3_weight * np.where(np.isfinite(excess), excess, 10.0)).tolist()
+            return np.asarray([*(3.0 * errors), *table3, 10.0 * reach])
 
         x0 = np.log([max(getattr(params, name), 1e-6) for name in CALIBRATED_FIELDS])
         result = optimize.least_squares(residuals, x0, diff_step=0.05, max_nfev=max_evaluations)
@@ -462,6 +536,8 @@ def calibrate_thermal(
         if report is not None:
             errs = " ".join(f"{100 * e:+6.1f}" for e in machine_fit.relative_errors)
             report(f"  round {round_index + 1}: machine fit errors % {errs}")
+            kappas = " ".join(f"{k:.1f}" for k in machine_fit.reference.kappa_fit_percent)
+            report(f"  round {round_index + 1}: Table 2 on the protocol, kappa_fit % {kappas}")
             report(f"  {params}")
     return params, machine_fit
 
@@ -513,6 +589,12 @@ def summary(fit: ProtocolFit) -> list[str]:
         ),
         "  kappa_fit % " + " ".join(f"{k:.1f}" for k in fit.fit.kappa_fit_percent),
         "  max T_F degC " + " ".join(f"{t:.0f}" for t in fit.max_temperature_c),
+        "Table 2 itself on the same sets (Table 3's form; the paper's on PS1-PS10 in brackets):",
+        "  kappa_fit % "
+        + " ".join(
+            f"{k:.1f} ({t:.1f})"
+            for k, t in zip(fit.reference.kappa_fit_percent, TABLE3_KAPPA_FIT_PERCENT, strict=True)
+        ),
     ]
     return lines
 

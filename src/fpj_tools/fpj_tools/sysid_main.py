@@ -3,9 +3,10 @@
 ``fpj-sysid run OUT``  runs the paper's Table 1 parameter sets PS1–PS10 on the simulated
 machine (force-controlled at F_set = 1750 N, open-loop speed steps during the feed) and records
 a bag of each; ``fpj-sysid fit BAG... -o MODEL.yaml`` fits c1..c4 and tau to bags (from the
-simulator or from a real machine with the same topics), prints the Table 2 and Table 3 forms,
-plots measured vs model temperature per set (Fig. 5c form) and writes the YAML file the
-temperature MPC loads (its ``model_path`` parameter). ``--slow-mode`` fits eq. (7) with the
+simulator or from a real machine with the same topics), prints the Table 2 and Table 3 forms
+(for PE-HD / 6082 also Table 3's own comparison: the paper's Table 2 on the same sets), plots
+measured vs model temperature per set (Fig. 5c form) and writes the YAML file the temperature
+MPC loads (its ``model_path`` parameter). ``--slow-mode`` fits eq. (7) with the
 slow mode of fpj's own profile instead (``fit_two_mode_model``). See docs/sysid.md.
 """
 
@@ -26,14 +27,17 @@ from fpj_common.jobs import WeldJobSpec
 from fpj_common.phases import WeldPhase
 from fpj_control.core.profiles import CONTROLLER_PROFILES, DEFAULT_PROFILE
 from fpj_control.core.sysid import (
+    TABLE3_KAPPA_FIT_PERCENT,
     FitResult,
     IdentificationError,
     IdentificationSet,
+    evaluate_model,
     fit_temperature_model,
     fit_two_mode_model,
     simulate_euler,
 )
 from fpj_control.core.temperature_model import (
+    TABLE2_PEHD_6082,
     TemperatureModelParams,
     power_w,
     save_temperature_model,
@@ -265,6 +269,23 @@ def format_fit(fit: FitResult) -> str:
     )
 
 
+def format_reference(sets: Sequence[IdentificationSet]) -> str:
+    """The paper's Table 2 on ``sets``: κ_fit per set, beside Table 3's on the measured PS.
+
+    Table 3 is κ_fit of Table 2 on the paper's own PS1–PS10 welds; on a plant or machine
+    that Table 2 describes as well, these sets give the same range.
+    """
+    ref = evaluate_model(sets, TABLE2_PEHD_6082)
+    low, high = min(TABLE3_KAPPA_FIT_PERCENT), max(TABLE3_KAPPA_FIT_PERCENT)
+    return "\n".join(
+        (
+            f"the paper's Table 2 on these sets (Table 3, its PS1–PS10: {low:.1f}–{high:.1f} %)",
+            "set       " + "  ".join(f"{n:>6}" for n in ref.set_names),
+            "κ_fit %   " + "  ".join(f"{k:6.2f}" for k in ref.kappa_fit_percent),
+        )
+    )
+
+
 def protocol_job(ps: ParameterSet, *, seed: int) -> WeldJobSpec:
     """The identification weld of one Table 1 row (open-loop speed steps, force control)."""
     return WeldJobSpec(
@@ -417,6 +438,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             print("with the slow mode:")
             fit = fit_two_mode_model(sets, eq7=fit)
         print(format_fit(fit))
+        if material == TABLE2_PEHD_6082.material:
+            print(format_reference(sets))
         save_temperature_model(output, model_params(fit, material=material, bags=len(sets)))
         print(f"fpj-sysid: model written to {output}")
         if plot is not None:
