@@ -7,7 +7,8 @@ Usage (in the workspace, ``source scripts/env.sh``)::
     python scripts/calibrate_plant.py --friction-velocity-coeff 0.6 --friction-reference-rpm 150
     python scripts/calibrate_plant.py --disturbances DIR  # friction variation, tool run-out
     python scripts/calibrate_plant.py --disturbances DIR --friction-correlation-mm 5
-    python scripts/calibrate_plant.py --table3-weight 3   # Table 3 in the objective too
+    python scripts/calibrate_plant.py --table3-weight 3 --rounds 3 --max-evaluations 60
+        # Table 3 in the objective too, Table 2 as a band (docs/sim.md, Result)
     python scripts/calibrate_plant.py --check             # only print the targets as they are
     python scripts/calibrate_plant.py --check --friction-velocity-coeff 0.7   # what if: the
         # targets with another fixed physical parameter on every row, nothing recalibrated
@@ -100,8 +101,8 @@ def main(argv: list[str] | None = None) -> int:
         default=0.0,
         metavar="W",
         help="also fit the network so that Table 2 itself describes the simulated protocol "
-        "with Table 3's kappa_fit (weight of its NRMSE excess per set; 0 = Table 2 only, "
-        "the committed calibration; docs/sim.md)",
+        "with Table 3's kappa_fit (weight of its NRMSE excess per set; Table 2 then a band "
+        "of 8 %%; 0 = Table 2 only, the committed calibration; docs/sim.md)",
     )
     parser.add_argument("--rounds", type=int, default=2, help="record / surrogate-fit rounds")
     parser.add_argument(

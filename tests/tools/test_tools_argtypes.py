@@ -54,8 +54,9 @@ def test_float_between_takes_both_bounds_and_names_the_unit() -> None:
         band("nan")
 
 
-def test_calibrate_plant_refuses_a_negative_friction_coefficient(capsys) -> None:
-    """``scripts/calibrate_plant.py --friction-velocity-coeff -1``: one line, exit 2."""
+@pytest.mark.parametrize("option", ["--friction-velocity-coeff", "--table3-weight"])
+def test_calibrate_plant_refuses_a_negative_coefficient(option: str, capsys) -> None:
+    """``scripts/calibrate_plant.py --friction-velocity-coeff -1`` (or a weight): one line, 2."""
     import importlib.util
     from pathlib import Path
 
@@ -65,7 +66,7 @@ def test_calibrate_plant_refuses_a_negative_friction_coefficient(capsys) -> None
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     with pytest.raises(SystemExit) as exc:
-        module.main(["--friction-velocity-coeff", "-1"])
+        module.main([option, "-1"])
     assert exc.value.code == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert "must be >= 0, got '-1'" in err[-1] and "Traceback" not in "\n".join(err)

@@ -85,6 +85,9 @@ SPEED_RANGE_RPM = (150.0, 1200.0)
 MAX_FRICTION_VARIATION = 0.25
 #: steady speed the calibration asks for at 150 mm/min and 220 degC (headroom above 150), 1/min
 REACH_MARGIN_RPM = 165.0
+#: relative error band of the Table 2 target when Table 3 is in the objective (the 10 %
+#: target with a margin for the machine-vs-surrogate difference)
+TABLE2_BAND = 0.08
 #: most explicit-Euler substeps per 0.05 s tick the surrogate takes (time constants >= 12 ms)
 MAX_SURROGATE_SUBSTEPS = 8
 
@@ -496,7 +499,10 @@ def calibrate_thermal(
 
     ``table3_weight > 0`` adds Table 3 to the objective: per set, the weight times Table 2's
     NRMSE on the surrogate minus the paper's (1 − κ_fit / 100 of Table 3), so that Table 2
-    also describes the plant's protocol as well as it described the paper's welds.
+    also describes the plant's protocol as well as it described the paper's welds. The
+    Table 2 target then becomes a band: the relative errors weigh 1 inside
+    :data:`TABLE2_BAND` and 30 more per unit beyond it (the target's 10 % with a margin for
+    the machine-vs-surrogate difference).
     """
     from scipy import optimize
 
@@ -527,6 +533,9 @@ def calibrate_thermal(
             if table3_weight > 0.0:
                 excess = surrogate_reference_nrmse(trial, recorded) - table3_nrmse
                 table3 = (table3_weight * np.where(np.isfinite(excess), excess, 10.0)).tolist()
+            if table3_weight > 0.0:
+                beyond = 30.0 * np.maximum(0.0, np.abs(errors) - TABLE2_BAND)
+                return np.asarray([*errors, *beyond, *table3, 10.0 * reach])
             return np.asarray([*(3.0 * errors), *table3, 10.0 * reach])
 
         x0 = np.log([max(getattr(params, name), 1e-6) for name in CALIBRATED_FIELDS])
