@@ -187,3 +187,68 @@ def test_campaign_row_runs_with_the_paper_profile(tmp_path: Path) -> None:
         assert r.max_tool_temperature_c >= r.tool_temperature_c
     # the two controllers act differently on the same plant and seed
     assert results["paper"].tool_temperature_c != results["fpj"].tool_temperature_c
+
+
+def _model_file(tmp_path: Path, name: str, **changes: float) -> Path:
+    from dataclasses import replace
+
+    from fpj_control.core.temperature_model import TABLE2_PEHD_6082, save_temperature_model
+
+    path = tmp_path / name
+    save_temperature_model(path, replace(TABLE2_PEHD_6082, **changes))
+    return path
+
+
+def test_a_profiles_temperature_model_file_is_checked_before_the_first_weld(
+    tmp_path: Path,
+) -> None:
+    """What the temperature MPC would refuse is refused by the campaign, in one line."""
+    eq7 = _model_file(tmp_path, "eq7.yaml", c1_c_per_w=0.3)
+    slow = _model_file(tmp_path, "slow.yaml", slow_fraction=0.3, slow_time_constant_s=40.0)
+    both = ("paper", "fpj")
+    assert campaign.check_temperature_models({"paper": eq7}, both) == {"paper": eq7.resolve()}
+    assert campaign.check_temperature_models({"fpj": slow}, both) == {"fpj": slow.resolve()}
+    with pytest.raises(campaign.CampaignError, match="slow mode"):
+        campaign.check_temperature_models({"paper": slow}, both)
+    with pytest.raises(campaign.CampaignError, match="does not run"):
+        campaign.check_temperature_models({"fpj": eq7}, ("paper",))
+    with pytest.raises(campaign.CampaignError, match=r"missing\.yaml"):
+        campaign.check_temperature_models({"paper": tmp_path / "missing.yaml"}, both)
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["--temperature-model", "paper"], "expected PROFILE=FILE"),
+        (["--temperature-model", "other=x.yaml"], "expected PROFILE=FILE"),
+        (["--temperature-model", "paper=missing.yaml"], "temperature model 'missing.yaml'"),
+        (
+            ["--temperature-model", "paper=a.yaml", "--temperature-model", "paper=b.yaml"],
+            "one profile twice",
+        ),
+    ],
+)
+def test_campaign_refuses_a_bad_temperature_model_option_in_one_line(
+    argv: list[str], message: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "out"
+    try:
+        code = campaign.main([*argv, "--tables", "4", "--output", str(out)])
+    except SystemExit as exc:  # argparse
+        code = int(exc.code or 0)
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and message in err[-1], err
+    assert "Traceback" not in "\n".join(err)
+    assert not (out / "bags").exists()  # no weld ran
+
+
+@pytest.mark.ros
+@pytest.mark.slow
+def test_campaign_row_runs_the_paper_profile_with_another_model_file(tmp_path: Path) -> None:
+    """The file reaches the temperature MPC: a hotter model makes the same weld run cooler."""
+    row = next(r for r in campaign_rows(["4"]) if r.feed_rate_mm_min == 450)
+    hotter = _model_file(tmp_path, "hotter.yaml", c1_c_per_w=0.3)  # 20 % more gain than Table 2
+    own = campaign.run_row(row, tmp_path / "own", 90.0, 3, profile="paper")
+    other = campaign.run_row(row, tmp_path / "other", 90.0, 3, "paper", hotter)
+    assert own.phase == other.phase == "DONE", (own.message, other.message)
+    assert other.tool_temperature_c != own.tool_temperature_c

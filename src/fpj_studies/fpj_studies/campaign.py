@@ -21,7 +21,7 @@ import math
 import os
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -207,12 +207,14 @@ def run_row(
     seam_length_mm: float,
     seed: int,
     profile: str = "fpj",
+    temperature_model: Path | None = None,
     *,
     domain_id: int | None = None,
 ) -> RowResult:
     """Run one row's weld with ``profile`` in this process (own graph), KPIs from the bag.
 
-    ``domain_id`` is the ROS domain of the graph (``None``: ``ROS_DOMAIN_ID``).
+    ``domain_id`` is the ROS domain of the graph (``None``: ``ROS_DOMAIN_ID``);
+    ``temperature_model`` the temperature MPC's model file (``None``: the profile's own).
     """
     from fpj_recording.bag.analysis import load_weld_series, weld_report
     from fpj_recording.bag.errors import BagError
@@ -221,7 +223,10 @@ def run_row(
 
     job = row.job(seam_length_mm=seam_length_mm, seed=seed)
     domain = domain_id if domain_id is not None else int(os.environ.get("ROS_DOMAIN_ID", "0"))
-    options = GraphOptions(output_dir=output_dir, domain_id=domain, controller_profile=profile)
+    mpc = {} if temperature_model is None else {"model_path": str(temperature_model)}
+    options = GraphOptions(
+        output_dir=output_dir, domain_id=domain, controller_profile=profile, temperature_mpc=mpc
+    )
     with InProcessGraph(options) as graph:
         run = graph.run_weld(job)
     nan = math.nan
@@ -286,22 +291,33 @@ def run_campaign(
     seed: int = 0,
     profiles: Sequence[str] = CAMPAIGN_PROFILES,
     engine: EngineOptions | None = None,
+    temperature_models: Mapping[str, Path] | None = None,
 ) -> list[RowResult]:
     """Run every row with every profile on the weld engine.
 
     ``workers`` local workers unless ``engine`` says otherwise. Every weld of a row has the
     same seed whatever its profile. The bags of profile ``p`` go to ``output_dir/bags/p``.
-    Results come row by row, in the order of ``profiles``.
+    Results come row by row, in the order of ``profiles``. ``temperature_models`` gives a
+    profile's temperature MPC another model file (checked by :func:`check_temperature_models`
+    before the first weld), for example one that ``fpj-sysid`` identified on a machine.
     """
     unknown = [p for p in profiles if p not in CONTROLLER_PROFILES]
     if unknown or not profiles:
         msg = f"unknown profiles {unknown}: use {' and/or '.join(CONTROLLER_PROFILES)}"
         raise CampaignError(msg)
+    models = check_temperature_models(temperature_models or {}, profiles)
     options = engine or EngineOptions(workers=workers)
     tasks = [
         (
             f"{row.name}/{profile}",
-            (row, output_dir / "bags" / profile, seam_length_mm, seed, profile),
+            (
+                row,
+                output_dir / "bags" / profile,
+                seam_length_mm,
+                seed,
+                profile,
+                models.get(profile),
+            ),
         )
         for row in rows
         for profile in profiles
@@ -309,6 +325,33 @@ def run_campaign(
     with WeldEngine(options) as weld_engine:
         results, _run = weld_engine.map_ordered(run_row, tasks)
     return results
+
+
+def check_temperature_models(
+    models: Mapping[str, Path], profiles: Sequence[str]
+) -> dict[str, Path]:
+    """Each profile's model file, resolved, after the checks its temperature MPC makes.
+
+    Raises:
+        CampaignError: a profile that does not run, a file that is not a temperature model,
+            or a model the profile refuses (the paper profile takes eq. (7) only).
+    """
+    from fpj_control.core.profiles import temperature_config
+    from fpj_control.core.temperature_model import load_temperature_model
+    from fpj_control.errors import ControlError
+
+    checked = {}
+    for profile, path in models.items():
+        if profile not in profiles:
+            msg = f"a temperature model for profile {profile!r}, which does not run ({profiles})"
+            raise CampaignError(msg)
+        try:
+            temperature_config(profile, model=load_temperature_model(path))
+        except (ControlError, OSError) as exc:
+            msg = f"temperature model {str(path)!r} for profile {profile!r}: {exc}"
+            raise CampaignError(msg) from None
+        checked[profile] = path.resolve()
+    return checked
 
 
 def _f(fmt: str) -> Any:
@@ -502,8 +545,26 @@ def summary_lines(results: Sequence[RowResult]) -> list[str]:
     ]
 
 
-def write_tables(results: Sequence[RowResult], output_dir: Path) -> tuple[Path, Path]:
-    """Write ``campaign.md`` (side by side) and ``campaign.csv`` (one line per weld)."""
+def write_tables(
+    results: Sequence[RowResult],
+    output_dir: Path,
+    *,
+    temperature_models: Mapping[str, Path] | None = None,
+) -> tuple[Path, Path]:
+    """Write ``campaign.md`` (side by side) and ``campaign.csv`` (one line per weld).
+
+    ``temperature_models``: the model files the campaign gave a profile (named in the
+    markdown; the CSV's rows are the same either way).
+    """
+    models = temperature_models or {}
+    if models:
+        given = ", ".join(f"`{p}` from `{path}`" for p, path in sorted(models.items()))
+        model_text = (
+            f"The temperature MPC's model: {given}; otherwise each profile's own PE-HD / "
+            "6082 model, on every row."
+        )
+    else:
+        model_text = "The controllers use the PE-HD / 6082 model on every row."
     output_dir.mkdir(parents=True, exist_ok=True)
     md = output_dir / "campaign.md"
     ours = [r for r in results if r.profile == "fpj"]
@@ -514,8 +575,7 @@ def write_tables(results: Sequence[RowResult], output_dir: Path) -> tuple[Path, 
         "Per row: the paper's measured values, the paper's controller (profile `paper`) and ours "
         "(profile `fpj`) on the same plant with the same seed. Stationary window: seam 60 mm to "
         "end − 10 mm; a row misses when a T_F sample exceeds the material's T_F limit; "
-        "σ_TF,1s is σ of T_F averaged over 1 s; max T_F over the whole weld. The "
-        "controllers use the PE-HD / 6082 model on every row.",
+        "σ_TF,1s is σ of T_F averaged over 1 s; max T_F over the whole weld. " + model_text,
         "",
         f"{met} of {len(ours)} fpj welds meet every goal (|T̄_F − T_set| ≤ 2 K on Table 4 and "
         f"≤ 3 K on Tables 5–6, |F̄_a − F_set| ≤ {FORCE_GOAL_N:g} N, σ_F ≤ "
@@ -537,6 +597,15 @@ def write_tables(results: Sequence[RowResult], output_dir: Path) -> tuple[Path, 
     return md, csv_path
 
 
+def _profile_model(text: str) -> tuple[str, Path]:
+    """``PROFILE=FILE`` of ``--temperature-model``."""
+    profile, sep, path = text.partition("=")
+    if not sep or not path or profile not in CONTROLLER_PROFILES:
+        msg = f"expected PROFILE=FILE with PROFILE one of {', '.join(CONTROLLER_PROFILES)}"
+        raise argparse.ArgumentTypeError(msg)
+    return profile, Path(path)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """Options of ``fpj-campaign``."""
     parser = argparse.ArgumentParser(prog="fpj-campaign", description=__doc__.splitlines()[0])
@@ -550,6 +619,15 @@ def build_parser() -> argparse.ArgumentParser:
         "--workers", type=int, default=None, help="local worker processes (default: one per core)"
     )
     parser.add_argument("--seam-length", type=float, default=200.0, help="seam length, mm")
+    parser.add_argument(
+        "--temperature-model",
+        action="append",
+        default=[],
+        type=_profile_model,
+        metavar="PROFILE=FILE",
+        help="the temperature MPC model file of a profile instead of its own, e.g. "
+        "paper=runs/sysid/model.yaml (an eq. (7) that fpj-sysid identified); repeatable",
+    )
     parser.add_argument(
         "--seed",
         type=seed_int,
@@ -598,6 +676,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.monte_carlo is not None:
         from fpj_studies.montecarlo import main_study
 
+        if args.temperature_model:
+            print(
+                "fpj-campaign: error: --temperature-model is not a study option", file=sys.stderr
+            )
+            return 2
+
         return main_study(args, engine)
     output = args.output or Path("runs") / time.strftime("campaign-%Y%m%dT%H%M%SZ", time.gmtime())
     try:
@@ -605,6 +689,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         if problem := output_dir_problem(output):
             raise CampaignError(problem)  # before the first weld
         profiles = [p.strip() for p in args.profiles.split(",") if p.strip()]
+        models = dict(args.temperature_model)
+        if len(models) < len(args.temperature_model):
+            raise CampaignError("--temperature-model gives one profile twice")
         t0 = time.monotonic()
         results = run_campaign(
             rows,
@@ -613,11 +700,12 @@ def main(argv: Sequence[str] | None = None) -> int:
             seed=args.seed,
             profiles=profiles,
             engine=engine,
+            temperature_models=models,
         )
     except StudiesError as exc:
         print(f"fpj-campaign: error: {exc}", file=sys.stderr)
         return 2
-    md, csv_path = write_tables(results, output)
+    md, csv_path = write_tables(results, output, temperature_models=models)
     print(md.read_text(encoding="utf-8"))
     print(f"fpj-campaign: {len(results)} welds in {time.monotonic() - t0:.0f} s wall")
     print(f"fpj-campaign: tables {md} and {csv_path}")
