@@ -156,7 +156,8 @@ class MachineNode(Node):
                 listener(topic, msg)
         self.published.count(out)
         for event in out.events:
-            self.get_logger().info(f"{out.time_s:.2f} s: {event}")
+            log = self.get_logger().warning if event in out.warnings else self.get_logger().info
+            log(f"{out.time_s:.2f} s: {event}")
         if out.time_s >= self._next_diag_s - 1e-9:
             self._next_diag_s = out.time_s + self.settings.diagnostics_period_s
             self._publish_diagnostics(out.time_s)

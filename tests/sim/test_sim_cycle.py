@@ -139,8 +139,11 @@ def test_abort_in_each_phase_retracts_and_stops(phase: Phase) -> None:
     assert machine.abort("operator").accepted
     assert machine.phase == Phase.ABORTED
     assert not machine.force_control_active and not machine.temperature_control_active
+    out = machine.advance()
+    assert out.warnings == ("aborted: operator",) and "aborted: operator" in out.events
     for _ in range(2 * TICKS_PER_S):  # 2 s to retract and stop
         out = machine.advance()
+        assert out.warnings == ()
     assert out.axis.plunge_depth_mm == pytest.approx(-2.0)
     assert out.axis.spindle_speed_rpm == 0.0
     assert machine.status().message == "aborted: operator"
@@ -193,17 +196,20 @@ def test_watchdog_holds_then_aborts_when_force_controller_silent() -> None:
     ctrl = ScriptedController(2000.0)
     advance_until(machine, ctrl, Phase.FEED)
     machine.command_plunge(machine.axis_depth_mm + 0.03)
-    depths = []
+    depths, warnings = [], []
     for _ in range(round(1.2 * TICKS_PER_S)):  # spindle keeps commanding, force ctrl silent
         machine.command_spindle(SpindleMode.SPEED, speed_rpm=300.0)
         out = machine.advance()
         depths.append(out.axis.plunge_depth_mm)
+        warnings += out.warnings
         if machine.phase == Phase.ABORTED:
             break
     status = machine.status()
     assert status.counters.watchdog_holds == 1
     assert status.phase == Phase.ABORTED
     assert "force controller silent" in status.message
+    assert [w for w in warnings if "silent" in w or "aborted" in w] == warnings
+    assert len(warnings) == 2  # the hold, then the abort: the node logs both as warnings
     # the silence is seen at the start of the first tick past 1 s and stamped at its end
     silent_s = status.stamp_s - (out.time_s - len(depths) * TICK_S)
     assert 1.0 <= silent_s <= 1.0 + 2 * TICK_S + 1e-9
@@ -257,9 +263,12 @@ def _gated(band_k: float, max_wait_s: float = 20.0) -> MachineConfig:
 
 
 def _feed_start(
-    config: MachineConfig, job: WeldJobSpec
+    config: MachineConfig, job: WeldJobSpec, warnings: list[str] | None = None
 ) -> tuple[float, list[tuple[float, float]], list[str]]:
-    """Sim time of the first FEED tick, (tick time, newest valid TMS sample) up to it, events."""
+    """Sim time of the first FEED tick, (tick time, newest valid TMS sample) up to it, events.
+
+    ``warnings`` collects the events the machine marks as warnings.
+    """
     machine = MachineSim(config)
     assert machine.start(job).accepted
     ctrl = ScriptedController(resolve_job(job).force_setpoint_n)
@@ -269,6 +278,8 @@ def _feed_start(
         out = machine.advance()
         ctrl.observe(out)
         events += out.events
+        if warnings is not None:
+            warnings += out.warnings
         for block in out.temperature_blocks:
             valid = block.temperature_c[np.isfinite(block.temperature_c)]
             latest = float(valid[-1]) if len(valid) else latest
@@ -285,7 +296,9 @@ def test_temperature_gated_feed_start_waits_for_the_tms_reading() -> None:
     """The feed starts at the first tick whose newest TMS sample reaches T_set − band."""
     threshold_c = resolve_job(GATED_JOB).temperature_setpoint_c - 50.0
     plain_s, _, _ = _feed_start(MachineConfig(), GATED_JOB)
-    gated_s, seen, events = _feed_start(_gated(50.0), GATED_JOB)
+    warnings: list[str] = []
+    gated_s, seen, events = _feed_start(_gated(50.0), GATED_JOB, warnings)
+    assert warnings == []  # a gate that opened as planned is no warning
     assert gated_s > plain_s + 2.0  # the tool heats on the spot at n_start first
     assert all(t_c < threshold_c for _, t_c in seen[:-1])
     assert seen[-1][1] >= threshold_c
@@ -296,7 +309,10 @@ def test_temperature_gated_feed_start_waits_for_the_tms_reading() -> None:
 def test_gated_feed_starts_anyway_after_the_longest_wait() -> None:
     job = replace(GATED_JOB, n_start_rpm=150.0)  # heats far too slowly for 190 degC in 2 s
     plain_s, _, _ = _feed_start(MachineConfig(), job)
-    gated_s, seen, events = _feed_start(_gated(50.0, max_wait_s=2.0), job)
+    warnings: list[str] = []
+    gated_s, seen, events = _feed_start(_gated(50.0, max_wait_s=2.0), job, warnings)
+    assert [w for w in warnings if "feed started without T_F >= 190.0 degC" in w] == warnings
+    assert len(warnings) == 1  # the node logs it at warning level
     assert gated_s == pytest.approx(plain_s + 2.0, abs=1.5 * TICK_S)
     assert seen[-1][1] < 190.0
     assert any("feed started without T_F >= 190.0 degC" in e for e in events)

@@ -134,6 +134,9 @@ class TickOutput:
         statuses: weld status snapshots due in this tick (phase changes, 10 Hz).
         events: what happened (human readable).
         tool_temperature_c: true T_F at ``time_s`` (for tests and plots, not a sensor).
+        warnings: the events an operator should see (an abort, a watchdog hold, a clamped
+            set-point, a gated feed start that did not reach its threshold), also in
+            ``events``.
     """
 
     time_s: float
@@ -143,6 +146,7 @@ class TickOutput:
     statuses: tuple[StatusSnapshot, ...]
     events: tuple[str, ...]
     tool_temperature_c: float
+    warnings: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -211,6 +215,7 @@ class MachineSim:
         self.totals = Counters()
         self._weld: _Weld | None = None
         self._events: list[str] = []
+        self._warnings: list[str] = []
         self._pending_statuses: list[StatusSnapshot] = []
         self._last_status_s = -math.inf
         self._contact = False
@@ -386,15 +391,17 @@ class MachineSim:
         self._tms_latest_c, self._tms_latest_s = -math.inf, -math.inf
         self._spindle.angle_rad = float(phase_rng.uniform(0.0, 2.0 * math.pi))
 
-    def _event(self, text: str) -> None:
+    def _event(self, text: str, *, warning: bool = False) -> None:
         self._events.append(text)
+        if warning:
+            self._warnings.append(text)
         self.message = text
 
     def _set_phase(self, phase: Phase, message: str) -> None:
         self.phase = phase
         if self._weld is not None:
             self._weld.phase_start_s = self.time_s
-        self._event(message)
+        self._event(message, warning=phase == Phase.ABORTED)
         self._pending_statuses.append(self.status())
 
     # ----------------------------------------------------------------- requests
@@ -562,7 +569,7 @@ class MachineSim:
         text = f"set-point from {source or 'unknown'}: {reason}"
         if text != weld.last_setpoint_reason:
             weld.last_setpoint_reason = text
-            self._event(text)
+            self._event(text, warning=True)
         return reason
 
     # ----------------------------------------------------------------- status
@@ -684,8 +691,9 @@ class MachineSim:
         self._update_contact(force_meas)
         self._cycle_logic()
         statuses = self._due_statuses()
-        events = tuple(self._events)
+        events, warnings = tuple(self._events), tuple(self._warnings)
         self._events.clear()
+        self._warnings.clear()
         return TickOutput(
             time_s=self.time_s,
             force_torque=block,
@@ -694,6 +702,7 @@ class MachineSim:
             statuses=statuses,
             events=events,
             tool_temperature_c=self._thermal.temperature_c,
+            warnings=warnings,
         )
 
     def _dynamometer(
@@ -776,7 +785,7 @@ class MachineSim:
                     else:
                         weld.speed_holding = True
                         self._spindle.hold()
-                    self._event(f"watchdog: {name} controller silent, holding")
+                    self._event(f"watchdog: {name} controller silent, holding", warning=True)
 
     def _update_contact(self, force_meas: FloatArray) -> None:
         finite = force_meas[np.isfinite(force_meas)]
@@ -850,13 +859,15 @@ class MachineSim:
         elif now - self._tms_latest_s > FEED_START_TMS_SILENT_S + _EPS_S:
             self._event(
                 f"feed started without T_F >= {threshold_c:.1f} degC: no valid TMS sample "
-                f"for {FEED_START_TMS_SILENT_S:g} s"
+                f"for {FEED_START_TMS_SILENT_S:g} s",
+                warning=True,
             )
             self._start_feed(weld, now)
         elif now - weld.heat_since_s >= cyc.feed_start_max_wait_s - _EPS_S:
             self._event(
                 f"feed started without T_F >= {threshold_c:.1f} degC "
-                f"(T_F {self._tms_latest_c:.1f} degC after {cyc.feed_start_max_wait_s:g} s)"
+                f"(T_F {self._tms_latest_c:.1f} degC after {cyc.feed_start_max_wait_s:g} s)",
+                warning=True,
             )
             self._start_feed(weld, now)
 
