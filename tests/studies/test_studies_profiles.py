@@ -252,3 +252,24 @@ def test_campaign_row_runs_the_paper_profile_with_another_model_file(tmp_path: P
     other = campaign.run_row(row, tmp_path / "other", 90.0, 3, "paper", hotter)
     assert own.phase == other.phase == "DONE", (own.message, other.message)
     assert other.tool_temperature_c != own.tool_temperature_c
+
+
+def test_weld_gives_the_temperature_mpc_its_model_file(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """``fpj-weld --temperature-model``: the node's model_path, or one line before the weld."""
+    eq7 = _model_file(tmp_path, "eq7.yaml", c1_c_per_w=0.3)
+    slow = _model_file(tmp_path, "slow.yaml", slow_fraction=0.3, slow_time_constant_s=40.0)
+    parse = weld_main.build_parser().parse_args
+    options = weld_main.graph_options(parse(["--temperature-model", str(eq7)]), Path("x"))
+    assert options.temperature_mpc == {"model_path": str(eq7.resolve())}
+    assert weld_main.graph_options(parse([]), Path("x")).temperature_mpc == {}
+    for argv, message in (
+        (["--controller-profile", "paper", "--temperature-model", str(slow)], "slow mode"),
+        (["--temperature-model", str(tmp_path / "none.yaml")], "none.yaml"),
+    ):
+        out = tmp_path / "run"
+        code = weld_main.main([*argv, "--output", str(out), "--quiet"])
+        err = capsys.readouterr().err.strip().splitlines()
+        assert code == 2 and len(err) == 1 and message in err[0], err
+        assert not (out / "bags").exists()  # refused before the weld

@@ -41,7 +41,7 @@ from fpj_studies.checks import (
     runout_sigma_ratio,
 )
 from fpj_studies.engine import EngineOptions, WeldEngine
-from fpj_studies.errors import CampaignError, StudiesError
+from fpj_studies.errors import CampaignError, GraphError, StudiesError
 from fpj_tools.argtypes import seed_int
 
 if TYPE_CHECKING:
@@ -336,9 +336,7 @@ def check_temperature_models(
         CampaignError: a profile that does not run, a file that is not a temperature model,
             or a model the profile refuses (the paper profile takes eq. (7) only).
     """
-    from fpj_control.core.profiles import temperature_config
-    from fpj_control.core.temperature_model import load_temperature_model
-    from fpj_control.errors import ControlError
+    from fpj_studies.graph import checked_temperature_model
 
     checked = {}
     for profile, path in models.items():
@@ -346,11 +344,9 @@ def check_temperature_models(
             msg = f"a temperature model for profile {profile!r}, which does not run ({profiles})"
             raise CampaignError(msg)
         try:
-            temperature_config(profile, model=load_temperature_model(path))
-        except (ControlError, OSError) as exc:
-            msg = f"temperature model {str(path)!r} for profile {profile!r}: {exc}"
-            raise CampaignError(msg) from None
-        checked[profile] = path.resolve()
+            checked[profile] = checked_temperature_model(profile, path)
+        except GraphError as exc:
+            raise CampaignError(str(exc)) from None
     return checked
 
 

@@ -59,6 +59,27 @@ PARTICIPANTS = participants.LOCKSTEP_PARTICIPANTS
 ParamValues = Mapping[str, Any]
 
 
+def checked_temperature_model(profile: str, path: Path) -> Path:
+    """``path`` resolved, once the temperature MPC of ``profile`` would accept it.
+
+    For the node's ``model_path`` parameter: the file must be a temperature model that the
+    profile takes (the paper profile refuses a model with the slow mode).
+
+    Raises:
+        GraphError: otherwise, one line.
+    """
+    from fpj_control.core.profiles import temperature_config
+    from fpj_control.core.temperature_model import load_temperature_model
+    from fpj_control.errors import ControlError
+
+    try:
+        temperature_config(profile, model=load_temperature_model(path))
+    except (ControlError, OSError) as exc:
+        msg = f"temperature model {str(path)!r} for profile {profile!r}: {exc}"
+        raise GraphError(msg) from None
+    return path.resolve()
+
+
 @dataclass(frozen=True)
 class GraphOptions:
     """How to run the graph.

@@ -27,7 +27,13 @@ from fpj_recording.bag.table import format_report_table
 from fpj_sim.node_params import SPECS
 from fpj_studies.checks import kpi_checks, recording_check
 from fpj_studies.errors import GraphError, StudiesError
-from fpj_studies.graph import GraphOptions, InProcessGraph, Progress, WeldRun
+from fpj_studies.graph import (
+    GraphOptions,
+    InProcessGraph,
+    Progress,
+    WeldRun,
+    checked_temperature_model,
+)
 from fpj_tools.argtypes import finite_float, float_between, seed_int
 
 EXIT_OK, EXIT_ABORTED, EXIT_ERROR = 0, 1, 2
@@ -80,6 +86,14 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="K",
         help="the machine starts the feed once T_F >= T_set - K (0: after the force dwell "
         "alone); default: the profile's start (fpj 50, paper 0; docs/control.md)",
+    )
+    control.add_argument(
+        "--temperature-model",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help="the temperature MPC's model file instead of the profile's own (e.g. the eq. (7) "
+        "fpj-sysid identified; the paper profile takes eq. (7) only)",
     )
     run = parser.add_argument_group("run")
     run.add_argument(
@@ -164,6 +178,13 @@ def graph_options(args: argparse.Namespace, bags: Path) -> GraphOptions:
         machine={}
         if args.feed_start_band is None
         else {"feed_start_band_k": args.feed_start_band},
+        temperature_mpc={}
+        if args.temperature_model is None
+        else {
+            "model_path": str(
+                checked_temperature_model(args.controller_profile, args.temperature_model)
+            )
+        },
     )
 
 
@@ -180,7 +201,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(
             f"F_set={job.force_setpoint_n:g} N, T_set={job.temperature_setpoint_c:g} °C, ", end=""
         )
-        print(f"controller profile {args.controller_profile}")
+        model = options.temperature_mpc.get("model_path")
+        print(f"controller profile {args.controller_profile}", end="")
+        print(f", temperature model {model}" if model else "")
         with InProcessGraph(options) as graph:
             run = graph.run_weld(job, progress=None if args.quiet else print_progress)
         print(
