@@ -94,6 +94,10 @@ def test_model_file_layout_is_checked(tmp_path) -> None:
         path.write_text(text.replace(old, new))
         with pytest.raises(ModelFileError, match=match):
             load_temperature_model(path)
+    path.write_text(text.replace("fit: {}", "fit: ["))
+    with pytest.raises(ModelFileError) as exc:
+        load_temperature_model(path)
+    assert "\n" not in str(exc.value) and "(line " in str(exc.value)  # one line for the user
 
 
 def test_delay_split() -> None:

@@ -23,6 +23,7 @@ from typing import Any
 
 import yaml
 
+from fpj_common.yaml_text import yaml_problem
 from fpj_control.errors import ModelFileError
 
 #: the package's ``config`` folder in the source tree
@@ -78,7 +79,7 @@ def read_model_file(path: str | Path, fmt: ModelFileFormat) -> dict[str, Any]:
         msg = f"cannot read {fmt.kind} {path}: {exc}"
         raise ModelFileError(msg) from None
     except yaml.YAMLError as exc:
-        msg = f"{fmt.kind} {path} is not valid YAML: {exc}"
+        msg = f"{fmt.kind} {path} is not valid YAML{yaml_problem(exc)}"
         raise ModelFileError(msg) from None
     if not isinstance(doc, dict) or doc.get("format") != fmt.name:
         msg = f"{path} is not a {fmt.name} file (format key missing or different)"

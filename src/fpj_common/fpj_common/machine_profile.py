@@ -30,6 +30,7 @@ from typing import Any
 import yaml
 
 from fpj_common.errors import MachineProfileError
+from fpj_common.yaml_text import yaml_problem
 
 FORMAT = "fpj_machine_profile"
 VERSION = 1
@@ -197,10 +198,7 @@ def _parse_profile(text: str, path: Path) -> MachineProfile:
     try:
         doc = yaml.safe_load(text)
     except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f" (line {mark.line + 1})" if mark is not None else ""
-        problem = getattr(exc, "problem", None) or type(exc).__name__
-        msg = f"machine profile {path} is not valid YAML{where}: {problem}"
+        msg = f"machine profile {path} is not valid YAML{yaml_problem(exc)}"
         raise MachineProfileError(msg) from None
     return _profile_from_doc(doc, path)
 

@@ -40,6 +40,7 @@ from typing import Any
 import numpy as np
 import yaml
 
+from fpj_common.yaml_text import yaml_problem
 from fpj_studies.errors import StudyError
 
 DISTRIBUTIONS = ("normal", "uniform", "lognormal", "triangular")
@@ -299,7 +300,7 @@ def load_model(path: Path | None = None) -> UncertaintyModel:
         msg = f"cannot read the uncertainty model {path}: {exc.strerror or exc}"
         raise StudyError(msg) from None
     except yaml.YAMLError as exc:
-        msg = f"the uncertainty model {path} is not valid YAML: {str(exc).splitlines()[0]}"
+        msg = f"the uncertainty model {path} is not valid YAML{yaml_problem(exc)}"
         raise StudyError(msg) from None
     if not isinstance(data, dict) or not isinstance(data.get("parameters"), list):
         msg = f"the uncertainty model {path} needs a list 'parameters'"
