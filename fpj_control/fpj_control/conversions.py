@@ -48,6 +48,8 @@ def diagnostics_msg(
     input_index: int = 0,
     setpoint_clamp_reason: str = "",
     output_limit: float = math.nan,
+    profile: str = "",
+    model: str = "",
 ) -> MpcDiagnostics:
     """``MpcDiagnostics`` of one controller step.
 
@@ -67,6 +69,8 @@ def diagnostics_msg(
         input_index: which MPC input is reported (``planned_input`` column).
         setpoint_clamp_reason: why the set-point was limited to the material's range.
         output_limit: the hard limit of the controlled output (NaN: none).
+        profile: the controller profile in force (``fpj`` or ``paper``).
+        model: the model file the controller predicts with, and its source line.
     """
     msg = MpcDiagnostics(
         controller=controller,
@@ -83,6 +87,8 @@ def diagnostics_msg(
         solver_status="not run",
         setpoint_clamp_reason=setpoint_clamp_reason,
         output_limit=float(output_limit),
+        profile=profile,
+        model=model,
     )
     msg.header.stamp = from_seconds(step_time_s)
     if mpc is not None:

@@ -114,6 +114,7 @@ SPEC = MpcNodeSpec(
         SampleInput(ForceTorque, topics.FORCE_TORQUE, "axial_force_n", "force"),
         SampleInput(ToolTemperature, topics.TOOL_TEMPERATURE, "temperature_c", "temperature"),
     ),
+    model_file=lambda values: model_file(values["model_path"]),
 )
 
 

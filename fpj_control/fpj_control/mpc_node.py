@@ -62,6 +62,8 @@ class NodeSettings(Generic[C]):
     controller: C
     setpoint: float
     wake_s: float
+    profile: str = DEFAULT_PROFILE
+    model: str = ""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -100,6 +102,8 @@ class MpcNodeSpec:
             the set-point parameter against the material's range.
         machine_check: ``machine_check(config, machine)`` refuses a controller config whose
             limits reach beyond the machine profile (raises ``ValueError``).
+        model_file: parameter values -> the model file ``load_model`` reads (named in the
+            diagnostics, so that a bag says which model a weld ran with).
     """
 
     node_name: str
@@ -118,6 +122,7 @@ class MpcNodeSpec:
     make_config: Callable[..., object] | None = None
     check: Callable[[dict[str, Any]], None] | None = None
     machine_check: Callable[[Any, MachineProfile], None] | None = None
+    model_file: Callable[[dict[str, Any]], Path] | None = None
 
 
 #: the parameter that selects the controller profile (``core/profiles.py``)
@@ -143,10 +148,10 @@ def node_settings(
     fields = {f.name for f in dataclasses.fields(spec.config_type)}
     kwargs = {name: value for name, value in values.items() if name in fields}
     model = spec.load_model(values)
+    profile = values.get(PROFILE_PARAM.name, DEFAULT_PROFILE)
     if spec.make_config is None:
         config = spec.config_type(model=model, **kwargs)
     else:
-        profile = values.get(PROFILE_PARAM.name, DEFAULT_PROFILE)
         config = spec.make_config(profile, model=model, **kwargs)
     if spec.machine_check is not None:
         spec.machine_check(config, machine)
@@ -156,7 +161,10 @@ def node_settings(
     if abs(ticks - round(ticks)) > 1e-9 or round(ticks) < 1:
         msg = f"step_s {step_s:g} s must be a whole multiple of tick_s {wake_s:g} s"
         raise ControlError(msg)
-    return NodeSettings(config, float(values[spec.setpoint]), wake_s)
+    source = str(getattr(model, "source", "") or "")
+    where = "" if spec.model_file is None else str(spec.model_file(values))
+    described = f"{where} ({source})" if where and source else where or source
+    return NodeSettings(config, float(values[spec.setpoint]), wake_s, str(profile), described)
 
 
 def share_config_file(path: str, filename: str, source_file: Path) -> Path:
@@ -349,6 +357,8 @@ class MpcNode(Node):
             "step_s": step,
             "setpoint_clamp_reason": clamp_reason,
             "output_limit": self.output_limit(),
+            "profile": self.settings.profile,
+            "model": self.settings.model,
         }
         if status is None or not getattr(status, spec.status_flag):
             self.observe(t, blocks)

@@ -175,6 +175,9 @@ SPEC = MpcNodeSpec(
     ),
     check=check_params,
     machine_check=check_temperature_limits,
+    model_file=lambda values: model_file(
+        values["model_path"], values.get(PROFILE_PARAM.name, DEFAULT_PROFILE)
+    ),
 )
 
 

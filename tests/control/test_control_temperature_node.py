@@ -278,3 +278,8 @@ def test_topic_setpoint_is_clamped_to_the_weld_materials_range(
     pps = window(2.2, 2.9)
     assert pps and all(d.setpoint == 395.0 and d.output_limit == 410.0 for d in pps)
     assert all("PPS-CF" in d.setpoint_clamp_reason for d in pps)
+    # every step names the profile and the model file it predicts with (a bag says which)
+    from fpj_control.temperature_mpc_node import model_file
+
+    default = str(model_file("", "fpj"))
+    assert all(d.profile == "fpj" and d.model.startswith(default + " (") for d in diags)

@@ -92,6 +92,15 @@ def test_report_matches_samples(
     assert row["tool_temperature_c_mean"] == report.tool_temperature_c.mean
     assert row["force_mpc_p95_ms"] == force.p95_ms
     assert row["spindle_commands_clamped"] == weld.counters["spindle_commands_clamped"]
+    # the controllers' profile and model as their diagnostics name them
+    assert report.profile == {"force": "fpj", "temperature": "fpj"}
+    assert report.model == {
+        "force": "synthetic force model",
+        "temperature": "synthetic temperature model",
+    }
+    assert (
+        row["model_temperature"] == "synthetic temperature model" and row["profile_force"] == "fpj"
+    )
 
 
 def test_aborted_weld_window_ends_with_feed(aborted_weld: SyntheticWeld, tmp_path: Path) -> None:

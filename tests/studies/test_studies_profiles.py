@@ -252,6 +252,17 @@ def test_campaign_row_runs_the_paper_profile_with_another_model_file(tmp_path: P
     other = campaign.run_row(row, tmp_path / "other", 90.0, 3, "paper", hotter)
     assert own.phase == other.phase == "DONE", (own.message, other.message)
     assert other.tool_temperature_c != own.tool_temperature_c
+    # each bag says which model its temperature MPC predicted with
+    from fpj_recording.bag.analysis import load_weld_series, weld_report
+    from fpj_recording.bag.reader import WeldBagReader
+
+    for result, expected in ((own, "temperature_model_pehd_6082.yaml"), (other, str(hotter))):
+        with WeldBagReader(result.bag) as reader:
+            report = weld_report(load_weld_series(reader))
+        assert report.profile == {"force": "paper", "temperature": "paper"}
+        assert expected in report.model["temperature"], report.model
+        assert "force_model_pehd_6082.yaml" in report.model["force"]
+        assert report.row()["model_temperature"] == report.model["temperature"]
 
 
 def test_weld_gives_the_temperature_mpc_its_model_file(

@@ -71,13 +71,20 @@ class StationaryWindowConfig:
 
 @dataclass
 class ControllerSeries:
-    """MpcDiagnostics of one controller."""
+    """MpcDiagnostics of one controller.
+
+    ``profile`` and ``model``: the controller profile and the model file of the weld's
+    active steps (the last step's when none was active; empty in bags written before the
+    diagnostics named them).
+    """
 
     t_s: NDArray[np.float64] = field(default_factory=_empty)
     solve_time_ms: NDArray[np.float64] = field(default_factory=_empty)
     active: NDArray[np.bool_] = field(default_factory=lambda: np.zeros(0, dtype=bool))
     fallback: NDArray[np.bool_] = field(default_factory=lambda: np.zeros(0, dtype=bool))
     setpoint: NDArray[np.float64] = field(default_factory=_empty)
+    profile: str = ""
+    model: str = ""
 
 
 @dataclass
@@ -251,11 +258,18 @@ def load_weld_series(reader: WeldLog) -> WeldSeries:
             setattr(series, f"{attr}_{'c' if attr.startswith('temp') else 'n'}", value)
     for controller, topic in CONTROLLERS.items():
         if present[topic]:
-            t_s, (solve, active, fallback, setpoint), _ = _scalar_series(
+            t_s, (solve, active, fallback, setpoint), decoded = _scalar_series(
                 msgs[topic], ("solve_time_ms", "active", "fallback", "setpoint")
             )
+            named = [m for m, on in zip(decoded, active, strict=True) if on] or list(decoded)
             series.controllers[controller] = ControllerSeries(
-                t_s, solve, active.astype(bool), fallback.astype(bool), setpoint
+                t_s,
+                solve,
+                active.astype(bool),
+                fallback.astype(bool),
+                setpoint,
+                profile=str(getattr(named[-1], "profile", "")) if named else "",
+                model=str(getattr(named[-1], "model", "")) if named else "",
             )
     # without set-point topics, the set-point is what the active controller tracked
     for controller, attr in (("temperature", "temperature_setpoint"), ("force", "force_setpoint")):
@@ -417,6 +431,8 @@ class WeldReport:
     tool_temperature_max_c: float = math.nan
     target_unreachable: bool = False
     notes: str = ""
+    profile: dict[str, str] = field(default_factory=dict)
+    model: dict[str, str] = field(default_factory=dict)
 
     def row(self) -> dict[str, Any]:
         """Flat dict (one CSV / JSON row)."""
@@ -554,4 +570,6 @@ def weld_report(series: WeldSeries, config: StationaryWindowConfig | None = None
         else math.nan,
         target_unreachable=bool(series.thermal_target_unreachable.any()),
         notes="; ".join(series.thermal_flags),
+        profile={name: c.profile for name, c in sorted(series.controllers.items())},
+        model={name: c.model for name, c in sorted(series.controllers.items())},
     )
