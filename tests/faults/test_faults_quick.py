@@ -66,6 +66,13 @@ def test_lost_messages_compares_exact_bytes_inside_the_window() -> None:
     lost = lost_messages(observed, recorded, (0, round(3e9)))
     assert lost == {"/a": 1}  # /b lies outside the window
 
+    # the zero padding to 4 bytes that a message gets on Fast DDS's UDP path is no loss; a
+    # changed byte is
+    odd = _header(1.0, b"model\x00")  # 18 bytes: a message that ends with a string
+    assert lost_messages([("/d", odd)], [("/d", odd + b"\x00\x00")], (0, round(3e9))) == {}
+    changed = [("/d", odd[:-1] + b"\x01\x00\x00")]
+    assert lost_messages([("/d", odd)], changed, (0, round(3e9))) == {"/d": 1}
+
 
 class _Msg:
     def __init__(self, t: float, **fields: float) -> None:

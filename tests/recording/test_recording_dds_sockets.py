@@ -56,6 +56,12 @@ def udp_sockets(pid: int | str) -> list[tuple[str, int]]:
     return found
 
 
+def shm_segments(pid: int | str) -> set[str]:
+    """The Fast DDS shared-memory segments (``/dev/shm/fastrtps_*``) a process has mapped."""
+    maps = Path(f"/proc/{pid}/maps").read_text(encoding="utf-8")
+    return {line.split()[-1] for line in maps.splitlines() if "/dev/shm/fastrtps" in line}
+
+
 def test_localhost_discovery_loads_the_loopback_profile(monkeypatch: pytest.MonkeyPatch) -> None:
     for name in (*dds.PROFILES_ENV, dds.LOCALHOST_MARK_ENV, "ROS_STATIC_PEERS"):
         monkeypatch.delenv(name, raising=False)
@@ -63,7 +69,8 @@ def test_localhost_discovery_loads_the_loopback_profile(monkeypatch: pytest.Monk
     assert dds.use_fpj_dds_profiles() == str(dds.LOCALHOST_PROFILES_FILE)
     assert os.environ[dds.RANGE_ENV] == "SYSTEM_DEFAULT"
     text = dds.LOCALHOST_PROFILES_FILE.read_text(encoding="utf-8")
-    assert "<address>127.0.0.1</address>" in text and "<type>SHM</type>" in text
+    assert "<address>127.0.0.1</address>" in text and "<type>SHM</type>" not in text
+    assert "<useBuiltinTransports>false</useBuiltinTransports>" in text  # UDP loopback only
     assert f"<sec>{int(dds.LEASE_DURATION_S)}</sec>" in text
     # a child process that inherits the environment keeps the loopback profile
     monkeypatch.delenv(dds.PROFILES_ENV[1])
@@ -96,6 +103,7 @@ def test_every_udp_socket_of_a_running_graph_is_on_loopback(tmp_path: Path) -> N
 
     assert dds.localhost_requested()  # tests/conftest.py asks for LOCALHOST
     seen: dict[str, list[tuple[str, int]]] = {}
+    shared: dict[str, set[str]] = {}
     child = subprocess.Popen(
         [str(recorder_executable()), "--ros-args", "-p", f"output_dir:={tmp_path / 'child'}"],
         stdout=subprocess.DEVNULL,
@@ -110,6 +118,8 @@ def test_every_udp_socket_of_a_running_graph_is_on_loopback(tmp_path: Path) -> N
             def sample() -> None:
                 seen.setdefault("graph", []).extend(udp_sockets("self"))
                 seen.setdefault("child", []).extend(udp_sockets(child.pid))
+                for who, pid in (("graph", "self"), ("child", child.pid)):
+                    shared.setdefault(who, set()).update(shm_segments(pid))
 
             sample()
             run = graph.run_weld(
@@ -122,6 +132,9 @@ def test_every_udp_socket_of_a_running_graph_is_on_loopback(tmp_path: Path) -> N
         child.terminate()
         child.wait(timeout=20)
     assert seen["graph"] and seen["child"]
+    # no Fast DDS shared-memory transport either (a restarted process could match and receive
+    # nothing over it; docs/safety.md): every sample went over UDP on loopback
+    assert shared == {"graph": set(), "child": set()}, shared
     for who, sockets in seen.items():
         off_loopback = sorted({s for s in sockets if not ipaddress.ip_address(s[0]).is_loopback})
         assert not off_loopback, (who, off_loopback)

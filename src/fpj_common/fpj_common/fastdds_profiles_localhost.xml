@@ -7,8 +7,11 @@
   (send sockets on 0.0.0.0 and every interface) that no profile can remove. This profile gives
   what that mode intends, on the loopback interface only (docs/design.md, "DDS on one machine"):
 
-  - transports: shared memory, and UDPv4 restricted to 127.0.0.1 (interfaceWhiteList), able to
-    reach 32 participants per host by initial peers (rmw_fastrtps' LOCALHOST value);
+  - transport: UDPv4 restricted to 127.0.0.1 (interfaceWhiteList), able to reach 32
+    participants per host by initial peers (rmw_fastrtps' LOCALHOST value); no shared memory:
+    a process that restarts after a SIGKILL can match and then receive nothing over Fast DDS's
+    shared-memory transport (the dead process's port; Fast DDS issues #5053, #2811, PR #4728;
+    seen with a restarted weld_recorder, docs/safety.md), which UDP does not have;
   - discovery: unicast to the initial peer 127.0.0.1 (all participant ports of the domain), a
     unicast metatraffic locator on 127.0.0.1 (so no multicast locator is created);
   - the same 3 s lease as fastdds_profiles.xml (a killed participant leaves within 3 s; Fast DDS
@@ -16,10 +19,6 @@
 -->
 <profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
   <transport_descriptors>
-    <transport_descriptor>
-      <transport_id>fpj_shm</transport_id>
-      <type>SHM</type>
-    </transport_descriptor>
     <transport_descriptor>
       <transport_id>fpj_udp_loopback</transport_id>
       <type>UDPv4</type>
@@ -32,7 +31,6 @@
   <participant profile_name="fpj_participant_localhost" is_default_profile="true">
     <rtps>
       <userTransports>
-        <transport_id>fpj_shm</transport_id>
         <transport_id>fpj_udp_loopback</transport_id>
       </userTransports>
       <useBuiltinTransports>false</useBuiltinTransports>

@@ -26,6 +26,17 @@ def stamp_ns(data: bytes) -> int:
     return sec * 1_000_000_000 + nanosec
 
 
+def padded_cdr(data: bytes) -> bytes:
+    """A serialized message as it travels over UDP: zero-padded to a multiple of 4 bytes.
+
+    Fast DDS pads an RTPS payload whose length is not a multiple of 4 (a message that ends
+    with a string, e.g. ``MpcDiagnostics.model``) with zeros on its UDP path, not in-process
+    or over shared memory; deserializers ignore the padding. Comparing padded bytes compares
+    the messages.
+    """
+    return data + b"\x00" * (-len(data) % 4)
+
+
 def lost_messages(
     observed: Iterable[tuple[str, bytes]],
     recorded: Iterable[tuple[str, bytes]],
@@ -33,15 +44,17 @@ def lost_messages(
 ) -> Counter[str]:
     """Per topic, messages seen by the observer stamped inside ``window_ns`` but not in the bag.
 
-    Messages are compared by their exact bytes (a multiset), so a message that is recorded
-    with other content counts as lost too.
+    Messages are compared by their bytes (a multiset; :func:`padded_cdr`, so the transport's
+    padding does not count), so a message that is recorded with other content counts as lost
+    too.
     """
     lo, hi = window_ns
-    bag = Counter(recorded)
+    bag = Counter((topic, padded_cdr(data)) for topic, data in recorded)
     lost: Counter[str] = Counter()
-    for topic, data in observed:
-        if not lo <= stamp_ns(data) <= hi:
+    for topic, raw in observed:
+        if not lo <= stamp_ns(raw) <= hi:
             continue
+        data = padded_cdr(raw)
         if bag[(topic, data)] > 0:
             bag[(topic, data)] -= 1
         else:
