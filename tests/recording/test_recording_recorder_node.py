@@ -166,7 +166,10 @@ def test_unwritable_output_logs_and_keeps_running(
 def test_transient_local_topics_are_read_live_only_and_stated_as_offered(
     executor: Any, spin: Any, make_recorder: Any, ros_context: Any, tmp_path: Path
 ) -> None:
-    """A late-joining transient-local reader can get nothing (Fast DDS #3822): read volatile."""
+    """A late-joining transient-local reader can get nothing (Fast DDS #3822): read volatile.
+
+    Every reader is at least :data:`qos.RECORDER_DEPTH` deep (the status writer's history is 50).
+    """
     from rclpy.qos import DurabilityPolicy
     from rosbags.interfaces import QosDurability
 
@@ -182,5 +185,7 @@ def test_transient_local_topics_are_read_live_only_and_stated_as_offered(
     for topic in wanted:
         assert profile_for(topic).durability == DurabilityPolicy.TRANSIENT_LOCAL
         assert recorder._subs[topic].qos_profile.durability == DurabilityPolicy.VOLATILE
+        # and deep: a busy recorder's reader history must not drop the status writer's samples
+        assert recorder._subs[topic].qos_profile.depth >= qos.RECORDER_DEPTH
         (offered,) = recorder.recording._types[topic][1]  # what the bag says the writers offer
         assert offered.durability == QosDurability.TRANSIENT_LOCAL

@@ -46,17 +46,24 @@ LOCKSTEP = QoSProfile(
 )
 
 
-def live_only(profile: QoSProfile) -> QoSProfile:
+#: the least history of every reader of the weld recorder: a reader's KEEP_LAST history
+#: drops its oldest sample when the executor falls behind (the status writer's 50 samples
+#: are 0.35 s of wall time in lock-step at 14x real time)
+RECORDER_DEPTH = 2000
+
+
+def live_only(profile: QoSProfile, *, min_depth: int = 0) -> QoSProfile:
     """``profile`` with volatile durability: no writer history, the samples from the match on.
 
     A volatile reader matches a transient-local writer. The weld recorder and a re-created
     status subscription (``fpj_common.status_stream``) read the transient-local topics so:
     a late-joining transient-local reader of Fast DDS can stay without any sample of a
-    matched writer (eProsima/Fast-DDS issue #3822; docs/safety.md).
+    matched writer (eProsima/Fast-DDS issue #3822; docs/safety.md). ``min_depth``: the
+    reader's history holds at least that many samples (the recorder's :data:`RECORDER_DEPTH`).
     """
     return QoSProfile(
         history=profile.history,
-        depth=profile.depth,
+        depth=max(profile.depth, min_depth),
         reliability=profile.reliability,
         durability=DurabilityPolicy.VOLATILE,
     )

@@ -184,9 +184,11 @@ class WeldRecorder(Node):
             profile = profile_for(topic)  # the writers' QoS, as the bag states it
             self.recording.add_topic(topic, types[0], [to_bag_qos(profile)])
             # read live-only: a weld's bag needs its messages from the recorder's start on,
-            # and a late-joining transient-local reader can stay without a writer's samples
+            # and a late-joining transient-local reader can stay without a writer's samples;
+            # a deep reader history, so that a busy recorder drops no sample it was sent
+            reader_qos = qos.live_only(profile, min_depth=qos.RECORDER_DEPTH)
             self._subs[topic] = self.create_subscription(
-                msg_class, topic, self._callback(topic), qos.live_only(profile), raw=True
+                msg_class, topic, self._callback(topic), reader_qos, raw=True
             )
 
     def _callback(self, topic: str) -> Any:
