@@ -35,8 +35,6 @@ from fpj_control.core.sysid import (
     IdentificationSet,
     evaluate_model,
     fit_temperature_model,
-    nrmse,
-    simulate_euler,
 )
 from fpj_control.core.temperature_model import TABLE2_PEHD_6082, steady_state_temperature_c
 from fpj_sim.core.config import MachineConfig
@@ -430,8 +428,17 @@ def surrogate_tip_c(params: PlantParams, data: RecordedSet, *, substeps: int = 2
     return out
 
 
-def surrogate_fit(params: PlantParams, recorded: Sequence[RecordedSet]) -> FitResult:
-    """The eq. (7) fit on the surrogate's T_F (window 60 mm .. end - 10 mm, no noise)."""
+def surrogate_sets(
+    params: PlantParams, recorded: Sequence[RecordedSet]
+) -> list[IdentificationSet]:
+    """The surrogate's T_F of each protocol weld as identification sets.
+
+    The window is the protocol's (60 mm .. end - 10 mm of feed), the power the recorded one,
+    no noise.
+
+    Raises:
+        IdentificationError: a trial the surrogate rejects (NaN temperatures).
+    """
     sets = []
     for data in recorded:
         temps = surrogate_tip_c(params, data)
@@ -443,35 +450,28 @@ def surrogate_fit(params: PlantParams, recorded: Sequence[RecordedSet]) -> FitRe
                 data.power_w[keep],
                 temps[keep],
                 data.feed_rate_mm_min,
+                AMBIENT_C,
             )
         )
-    return fit_temperature_model(sets)
+    return sets
+
+
+def surrogate_fit(params: PlantParams, recorded: Sequence[RecordedSet]) -> FitResult:
+    """The eq. (7) fit on the surrogate's T_F (:func:`surrogate_sets`)."""
+    return fit_temperature_model(surrogate_sets(params, recorded))
 
 
 def surrogate_reference_nrmse(params: PlantParams, recorded: Sequence[RecordedSet]) -> np.ndarray:
     """NRMSE of Table 2 itself on the surrogate's T_F per set (Table 3's form, eq. (13)).
 
-    The window and the drive are :func:`surrogate_fit`'s; Table 2 starts from the
-    surrogate's first T_F in the window. NaN for a trial the surrogate rejects.
+    On :func:`surrogate_sets`, as :func:`fpj_control.core.sysid.evaluate_model` (Table 2
+    starts from each set's first T_F). NaN for a trial the surrogate rejects.
     """
-    out = []
-    for data in recorded:
-        temps = surrogate_tip_c(params, data)
-        keep = data.feeding & (data.position_mm >= 60.0) & (data.position_mm <= 190.0)
-        measured = temps[keep]
-        if not np.all(np.isfinite(measured)):
-            out.append(math.nan)
-            continue
-        model = simulate_euler(
-            TABLE2_PEHD_6082,
-            data.time_s[keep],
-            data.power_w[keep],
-            data.feed_rate_mm_min,
-            float(measured[0]),
-            AMBIENT_C,
-        )
-        out.append(nrmse(measured, model))
-    return np.asarray(out)
+    try:
+        sets = surrogate_sets(params, recorded)
+    except IdentificationError:  # a trial the surrogate rejects (see surrogate_tip_c)
+        return np.full(len(recorded), math.nan)
+    return np.asarray(evaluate_model(sets, TABLE2_PEHD_6082).nrmse)
 
 
 def _values(fit: FitResult) -> np.ndarray:
