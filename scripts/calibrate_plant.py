@@ -9,6 +9,8 @@ Usage (in the workspace, ``source scripts/env.sh``)::
     python scripts/calibrate_plant.py --disturbances DIR --friction-correlation-mm 5
     python scripts/calibrate_plant.py --table3-weight 3 --rounds 3 --max-evaluations 60
         # Table 3 in the objective too, Table 2 as a band (docs/sim.md, Result)
+    python scripts/calibrate_plant.py --derive            # derive the other rows again only
+    python scripts/calibrate_plant.py --disturbances DIR --materials pa6gf30_6082,ppscf_2024
     python scripts/calibrate_plant.py --check             # only print the targets as they are
     python scripts/calibrate_plant.py --check --friction-velocity-coeff 0.7   # what if: the
         # targets with another fixed physical parameter on every row, nothing recalibrated
@@ -94,6 +96,19 @@ def main(argv: list[str] | None = None) -> int:
         help="with --disturbances: set the correlation length of every combination's friction "
         "variation (one number, docs/sim.md) before the pass; default: the database's",
     )
+    parser.add_argument(
+        "--derive",
+        action="store_true",
+        help="only derive the other combinations' rows again from the committed PE-HD / 6082 "
+        "row (after a change to the derivation, derive_row), nothing refitted",
+    )
+    parser.add_argument(
+        "--materials",
+        default=None,
+        metavar="A,B",
+        help="with --disturbances: scale the friction variation of these combinations only "
+        "and keep the tool's run-out (default: every combination and the run-out)",
+    )
     parser.add_argument("--max-evaluations", type=int, default=40, help="per round")
     parser.add_argument(
         "--table3-weight",
@@ -131,6 +146,10 @@ def main(argv: list[str] | None = None) -> int:
     )
     args = parser.parse_args(argv)
     rows = dict(PLANT_TABLE)
+    chosen = None if args.materials is None else set(args.materials.split(","))
+    if chosen is not None and not chosen <= set(rows):
+        unknown = ", ".join(sorted(chosen - set(rows)))
+        parser.error(f"--materials: unknown combination(s) {unknown}")
     if args.check:
         # what if: the targets with the fixed physical parameters given, on every row, not
         # recalibrated, nothing written
@@ -148,14 +167,19 @@ def main(argv: list[str] | None = None) -> int:
             )
         factors, before = campaign_sigma_ratios(args.disturbances / "before")
         print("paper / simulated sigma_TF (geometric mean per material):", factors)
+        if chosen is not None:
+            factors = {m: f for m, f in factors.items() if m in chosen}
         scaled = scale_friction_variation(current, factors)
         write_disturbances(DISTURBANCE_PATH, scaled)
         print(f"wrote {DISTURBANCE_PATH}")
         factor = runout_factor(before)
         runout_mm = TOOL_RUNOUT_MM * factor
         print(f"paper / simulated sigma_Fa (geometric mean, all rows): {factor:.4f}")
-        write_runout(TABLE_PATH, NODE_CONFIGS, runout_mm)
-        print(f"tool run-out {TOOL_RUNOUT_MM:.4f} -> {runout_mm:.4f} mm: wrote {TABLE_PATH}")
+        if chosen is None:
+            write_runout(TABLE_PATH, NODE_CONFIGS, runout_mm)
+            print(f"tool run-out {TOOL_RUNOUT_MM:.4f} -> {runout_mm:.4f} mm: wrote {TABLE_PATH}")
+        else:
+            print(f"tool run-out kept at {TOOL_RUNOUT_MM:.4f} mm (--materials)")
         rows = {m: p.with_disturbances(scaled[m]) for m, p in rows.items()}
         after, results = campaign_sigma_ratios(args.disturbances / "after")
         print("after: paper / simulated sigma_TF:", after)
@@ -163,14 +187,17 @@ def main(argv: list[str] | None = None) -> int:
         markdown, csv_path = write_tables(results, args.disturbances / "after")
         print(f"wrote {markdown} and {csv_path}")
     elif not args.check:
-        print("calibrating the PE-HD / 6082 thermal network against Table 2 ...", flush=True)
-        start = with_fixed_inputs(rows[REFERENCE], args)
-        best, _ = calibrate_thermal(
-            start,
-            max_evaluations=args.max_evaluations,
-            rounds=args.rounds,
-            table3_weight=args.table3_weight,
-        )
+        if args.derive:
+            best = rows[REFERENCE]
+        else:
+            print("calibrating the PE-HD / 6082 thermal network against Table 2 ...", flush=True)
+            start = with_fixed_inputs(rows[REFERENCE], args)
+            best, _ = calibrate_thermal(
+                start,
+                max_evaluations=args.max_evaluations,
+                rounds=args.rounds,
+                table3_weight=args.table3_weight,
+            )
         rows[REFERENCE] = best
         for name in PLANT_TABLE:
             if name != REFERENCE:

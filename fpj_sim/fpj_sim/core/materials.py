@@ -235,14 +235,50 @@ def heat_capacity_per_area(
     return metal * 1e-3 + plastic.density_kg_m3 * plastic.specific_heat_j_kg_k * depth_m
 
 
+def plastic_conductance_per_area(plastic: Layer, *, contact_time_s: float = TABLE2.tau_s) -> float:
+    """Mean conductance of the plastic sheet onto the cold backing plate, W/(m²·K).
+
+    The paper's eq. (8) loses heat "by conduction from the stir zone to the backing plate"
+    through the plastic, the backing plate at room temperature (section 4.1). Over the plant's
+    time scale the plastic is not in steady conduction: the heat penetrates ``sqrt(alpha t)``
+    (the same depth :func:`heat_capacity_per_area` heats), which is 1.5 mm against 5 mm of
+    PE-HD. This is the time-mean surface heat flux per kelvin of a slab of thickness ``L``
+    whose face steps by ``dT`` at ``t = 0`` while its back stays cold (Carslaw & Jaeger,
+    section 3.4, the series of the surface flux integrated over ``[0, t]``)::
+
+        G = (lambda / L) (1 + 1/(3 Fo) - 2/(pi^2 Fo) sum_n exp(-n^2 pi^2 Fo) / n^2),
+        Fo = alpha t / L^2
+
+    It tends to the semi-infinite solid's ``2 lambda / sqrt(pi alpha t)`` for a thick sheet
+    (small ``Fo``) and to the steady ``lambda / L`` for a thin one.
+
+    Args:
+        plastic: the plastic sheet.
+        contact_time_s: the time over which the face is hot, s (Table 2's tau).
+
+    Raises:
+        ConfigError: a non-positive contact time.
+    """
+    if not contact_time_s > 0.0:
+        msg = f"contact time must be positive, got {contact_time_s!r} s"
+        raise ConfigError(msg)
+    thickness_m = plastic.thickness_mm * 1e-3
+    fourier = plastic.diffusivity_m2_s * contact_time_s / thickness_m**2
+    rate = math.pi**2 * fourier
+    terms = math.ceil(math.sqrt(60.0 / rate)) + 1
+    tail = sum(math.exp(-(n**2) * rate) / n**2 for n in range(1, terms + 1))
+    factor = 1.0 + 1.0 / (3.0 * fourier) - 2.0 * tail / rate
+    return plastic.conductivity_w_m_k / thickness_m * factor
+
+
 def loss_conductance_per_area(
     aluminium: Layer, plastic: Layer, *, spreading_length_m: float = SPREADING_LENGTH_M
 ) -> float:
     """Loss conductance per unit area G of the friction zone, W/(m²·K) (eq. (8) denominator).
 
     Lateral spreading in the aluminium sheet (``lambda_Al t_Al / L^2``) plus conduction
-    through the plastic to the cold backing plate (``lambda_p / t_p``, the backing plate stays
-    at room temperature, section 4.1).
+    through the plastic to the cold backing plate (:func:`plastic_conductance_per_area`, the
+    backing plate stays at room temperature, section 4.1).
 
     Args:
         aluminium: the metal sheet.
@@ -252,8 +288,7 @@ def loss_conductance_per_area(
     spreading = (
         aluminium.conductivity_w_m_k * aluminium.thickness_mm * 1e-3 / spreading_length_m**2
     )
-    through = plastic.conductivity_w_m_k / (plastic.thickness_mm * 1e-3)
-    return spreading + through
+    return spreading + plastic_conductance_per_area(plastic)
 
 
 def derive_thermal_params(

@@ -38,7 +38,7 @@ THERMAL_ROWS: dict[str, PlantParams] = {
     ),
     "pa6gf30_6082": PlantParams(
         zone_capacity_j_k=0.815869099414825,
-        zone_loss_w_k=1.434616153062761,
+        zone_loss_w_k=1.3856699998746325,
         zone_loss_quadratic_w_k2=6.0679133246972774e-05,
         zone_surround_w_k=28.33065310039578,
         zone_advection_w_k_per_mm_min=0.0005361934951425635,
@@ -53,7 +53,7 @@ THERMAL_ROWS: dict[str, PlantParams] = {
     ),
     "ppscf_2024": PlantParams(
         zone_capacity_j_k=0.5698390347296246,
-        zone_loss_w_k=2.4187076875285403,
+        zone_loss_w_k=1.0586957749572106,
         zone_loss_quadratic_w_k2=6.0679133246972774e-05,
         zone_surround_w_k=14.026588508554944,
         zone_advection_w_k_per_mm_min=0.0003667298719863953,

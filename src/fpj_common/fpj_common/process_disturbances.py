@@ -20,7 +20,7 @@ PROCESS_DISTURBANCES: dict[str, dict[str, float]] = {
         "advection_correlation_mm": 20.0,
     },
     "pa6gf30_6082": {
-        "friction_variation": 0.19071554388289738,
+        "friction_variation": 0.19218387366154815,
         "friction_correlation_mm": 15.0,
         "contact_variation": 0.0,
         "contact_correlation_mm": 20.0,

@@ -47,6 +47,7 @@ from fpj_sim.core.materials import (
     MaterialPreset,
     get_preset,
     heat_capacity_per_area,
+    plastic_conductance_per_area,
 )
 from fpj_sim.core.mechanics import softening_factor
 from fpj_sim.core.plant import (
@@ -289,16 +290,15 @@ def derive_row(reference: PlantParams, reference_material: str, material: str) -
     """The thermal network of ``material`` scaled from the calibrated reference row.
 
     Heat capacities with the stack's heated mass per area (``heat_capacity_per_area``);
-    the losses through the plastic (G_b, G_in) with ``lambda_p / t_p``; the conduction in
+    the losses through the plastic (G_b, G_in) with its conductance onto the backing plate
+    over the plant's time scale (``plastic_conductance_per_area``); the conduction in
     the sheet (H) with ``lambda_Al t_Al``; the advection (k_z, k_in) with the sheet's
     ``rho c t``. The friction law and the reference's disturbance fields are kept (a
     combination's own disturbances come from the material database, ``with_disturbances``).
     """
     (al0, pl0), (al, pl) = _stack(reference_material), _stack(material)
     capacity = heat_capacity_per_area(al, pl) / heat_capacity_per_area(al0, pl0)
-    through = (pl.conductivity_w_m_k / pl.thickness_mm) / (
-        pl0.conductivity_w_m_k / pl0.thickness_mm
-    )
+    through = plastic_conductance_per_area(pl) / plastic_conductance_per_area(pl0)
     sheet = (al.conductivity_w_m_k * al.thickness_mm) / (al0.conductivity_w_m_k * al0.thickness_mm)
 
     def rho_c_t(layer: Layer) -> float:
