@@ -48,6 +48,7 @@ def diagnostics_msg(
     input_index: int = 0,
     setpoint_clamp_reason: str = "",
     output_limit: float = math.nan,
+    output_guard_reason: str = "",
     profile: str = "",
     model: str = "",
 ) -> MpcDiagnostics:
@@ -69,6 +70,7 @@ def diagnostics_msg(
         input_index: which MPC input is reported (``planned_input`` column).
         setpoint_clamp_reason: why the set-point was limited to the material's range.
         output_limit: the hard limit of the controlled output (NaN: none).
+        output_guard_reason: why a model-free guard overrode the move (empty: it did not).
         profile: the controller profile in force (``fpj`` or ``paper``).
         model: the model file the controller predicts with, and its source line.
     """
@@ -87,6 +89,7 @@ def diagnostics_msg(
         solver_status="not run",
         setpoint_clamp_reason=setpoint_clamp_reason,
         output_limit=float(output_limit),
+        output_guard_reason=output_guard_reason,
         profile=profile,
         model=model,
     )

@@ -9,9 +9,11 @@ job's ``temperature_setpoint_c`` over the parameter, limited to the set-point ra
 weld's material (the job's material in ``WeldStatus``, else the ``material`` parameter; the
 material database :mod:`fpj_common.materials`), with the reason in ``MpcDiagnostics``. The
 MPC keeps T_F below that material's T_F limit less ``limit_margin_c`` as its own soft
-constraint (docs/control.md, "T_F limit"). Its speed band and acceleration limit lie within
-the spindle limits of the machine profile (parameter ``machine_profile``; docs/control.md,
-"Machine profile").
+constraint; below the MPC a model-free guard decelerates at the full rate while the measured
+T_F is within ``limit_guard_band_c`` of that limit, the reason in ``MpcDiagnostics``
+(``output_guard_reason``; docs/safety.md, "T_F limit"). Its speed band and acceleration limit
+lie within the spindle limits of the machine profile (parameter ``machine_profile``;
+docs/control.md, "Machine profile").
 """
 
 from __future__ import annotations
@@ -89,6 +91,14 @@ def params(machine: MachineProfile) -> tuple[ParamSpec, ...]:
             "limit_margin_c",
             13.0,
             "soft T_F <= the weld material's T_F limit - margin, K",
+            min=0.5,
+            max=50.0,
+        ),
+        ParamSpec(
+            "limit_guard_band_c",
+            8.0,
+            "measured T_F within this band of the weld material's T_F limit: decelerate at "
+            "the full rate whatever the MPC planned (model-free guard), K",
             min=0.5,
             max=50.0,
         ),
@@ -230,6 +240,7 @@ class TemperatureMpcNode(MpcNode):
             "disturbance_estimate": res.disturbance_c,
             "applied_input": u,
             "output_index": 1,
+            "output_guard_reason": res.guard_reason,
         }
 
 

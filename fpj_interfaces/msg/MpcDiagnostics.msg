@@ -18,5 +18,6 @@ float64[] predicted_output      # predicted output over the prediction horizon
 float64[] planned_input         # planned input over the prediction horizon
 string setpoint_clamp_reason    # why the set-point in force was limited to the weld material's range, empty when not
 float64 output_limit            # hard limit of the controlled output the MPC keeps below (T_F limit of the weld's material, degC; NaN = none)
+string output_guard_reason     # why the model-free guard overrode the move (measured T_F within limit_guard_band_c of output_limit), empty when it did not
 string profile                  # controller profile in force: "fpj" or "paper"
 string model                    # the model file the controller predicts with, and its source line

@@ -181,7 +181,9 @@ def test_tool_temperature_limit_is_the_mpcs_own_constraint(margin_c: float) -> N
     from fpj_control.core.temperature_model import TABLE2_PEHD_6082
 
     limit_c = 290.0
-    ctl = TemperatureController(TemperatureControllerConfig(limit_margin_c=margin_c))
+    # the guard's band below the MPC's bound: this is the MPC's own constraint alone
+    cfg = TemperatureControllerConfig(limit_margin_c=margin_c, limit_guard_band_c=0.5)
+    ctl = TemperatureController(cfg)
     plant = TemperaturePlant(
         dataclasses.replace(TABLE2_PEHD_6082),
         speed_rpm=500.0,
@@ -229,3 +231,44 @@ def test_setpoint_range_lies_below_the_mpcs_limit_bound() -> None:
 
     (spec,) = [p for p in node.params(default_machine_profile()) if p.name == "limit_margin_c"]
     assert spec.default == cfg.limit_margin_c
+
+
+@pytest.mark.parametrize("profile", ["fpj", "paper"])
+def test_the_tf_guard_brakes_at_the_full_rate_near_the_limit(profile: str) -> None:
+    """Measured T_F within ``limit_guard_band_c`` of the limit: the fastest deceleration.
+
+    Model-free (docs/safety.md, "T_F limit"): whatever the MPC planned, on a fallback too;
+    never below n_min; outside the band the move is the MPC's.
+    """
+    assert temperature_config(profile, model=TABLE2_PEHD_6082).limit_guard_band_c == 8.0
+    # the MPC's own bound 0.5 K below the limit: at 283 degC it brakes less or heats up
+    cfg = temperature_config(profile, model=TABLE2_PEHD_6082, limit_margin_c=0.5)
+    hot = SampleBlock.of(0.95, 0.01, np.full(6, 283.0))
+    ctl = TemperatureController(cfg)
+    res = _step(ctl, 1.0, temperature=hot, setpoint_c=400.0, tool_temperature_limit_c=290.0)
+    assert res.mpc is not None and res.mpc.first_move[0] > -400.0
+    assert res.acceleration_rpm_s == -500.0 and res.limited
+    assert "T_F guard: measured 283.0 degC >= limit 290 degC - 8 K" in res.guard_reason
+    # near n_min it brakes only down to n_min
+    ctl = TemperatureController(cfg)
+    res = _step(ctl, 1.0, temperature=hot, speed_rpm=160.0, tool_temperature_limit_c=290.0)
+    assert res.acceleration_rpm_s == pytest.approx(-100.0)
+    # a fallback (torque stale) holds the speed; the guard still brakes
+    ctl = TemperatureController(cfg)
+    res = _step(ctl, 1.0, temperature=hot, torque=(), tool_temperature_limit_c=290.0)
+    assert res.fallback and res.acceleration_rpm_s == -500.0 and res.guard_reason
+    # 1 K further below: the MPC's move, no guard
+    cool = SampleBlock.of(0.95, 0.01, np.full(6, 281.0))
+    ctl = TemperatureController(cfg)
+    res = _step(ctl, 1.0, temperature=cool, setpoint_c=400.0, tool_temperature_limit_c=290.0)
+    assert res.guard_reason == "" and res.mpc is not None
+    assert res.acceleration_rpm_s == pytest.approx(res.mpc.first_move[0])
+    assert res.acceleration_rpm_s > -400.0
+    # no limit (inf): no guard
+    ctl = TemperatureController(cfg)
+    assert _step(ctl, 1.0, temperature=hot).guard_reason == ""
+
+
+def test_the_tf_guard_band_is_validated() -> None:
+    with pytest.raises(ControlError, match="limit_guard_band_c"):
+        TemperatureControllerConfig(limit_guard_band_c=0.0)

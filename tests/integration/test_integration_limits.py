@@ -125,9 +125,10 @@ def test_topic_setpoint_1000c_is_clamped_with_the_reason(tmp_path: Path) -> None
 
 #: per material the feed rate of tests/integration/top_of_range.py with the highest T_F
 #: peak on the physical plant (docs/control.md, "T_F limit"), and the seeds run: of that
-#: study's five, 1 has the hottest sample on PPS-CF / 2024 (3.2 K below the limit), and both
+#: study's five, 1 has the hottest sample on PPS-CF / 2024 (the paper profile at 450 mm/min:
+#: 410.2 degC, over the limit, without the model-free T_F guard; 407.6 with it), and both
 #: reach the top of the range on every material and profile
-WORST_FEED_RATE_MM_MIN = {"pehd_6082": 450.0, "pa6gf30_6082": 225.0, "ppscf_2024": 300.0}
+WORST_FEED_RATE_MM_MIN = {"pehd_6082": 450.0, "pa6gf30_6082": 225.0, "ppscf_2024": 450.0}
 TOP_SEEDS = (1, 5)
 
 
@@ -153,3 +154,7 @@ def test_welds_at_the_top_of_each_materials_range_stay_below_the_limit(
                 assert w.tms_max_c <= w.limit_c, w
                 assert w.thermocouple_max_c <= w.limit_c, w
                 assert w.tms_max_c > w.setpoint_c - 1.0  # the weld did reach the top of the range
+                if (profile, name, seed) == ("paper", "ppscf_2024", 1):
+                    # the case over the limit without the model-free guard: it acted, and the
+                    # bag says so (MpcDiagnostics.output_guard_reason)
+                    assert w.guarded_steps > 0, w

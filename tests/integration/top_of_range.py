@@ -1,10 +1,11 @@
 """Welds at the top of each material's T_F set-point range: the highest T_F samples.
 
 Run it directly (``python tests/integration/top_of_range.py [--profiles fpj,paper]
-[--seeds 1,2,3] [--plant physical|ideal] [MATERIAL ...]``, workspace sourced): one in-process
-lock-step graph per profile, one 200 mm weld per (material, feed rate, seed) with T_set = the
-material's highest set-point, printing the highest TMS sample and the highest 1 kHz
-thermocouple reading against the material's T_F limit (docs/control.md, "T_F limit").
+[--seeds 1,2,3] [--plant physical|ideal] [--guard-band K] [MATERIAL ...]``, workspace
+sourced): one in-process lock-step graph per profile, one 200 mm weld per (material, feed
+rate, seed) with T_set = the material's highest set-point, printing the highest TMS sample and
+the highest 1 kHz thermocouple reading against the material's T_F limit (docs/control.md,
+"T_F limit").
 ``tests/integration/test_integration_limits.py`` runs :func:`top_of_range_weld` too.
 """
 
@@ -31,10 +32,9 @@ CASES = (
     ("pa6gf30_6082", (225.0, 600.0)),
     ("ppscf_2024", (300.0, 450.0)),
 )
-#: F_set of the top-of-range welds where the preset's cannot reach the top (NaN elsewhere):
-#: at 2500 N the simulated PPS-CF / 2024 holds at most 370 / 358 degC at 300 / 450 mm/min
-#: with n = 1200 1/min (docs/sim.md, "Result"), below the range's 395 degC; 4000 N reaches it
-TOP_FORCE_N = {"ppscf_2024": 4000.0}
+#: F_set of the top-of-range welds where the preset's cannot reach the top (NaN elsewhere:
+#: the preset's); none is needed on the physical plant as it is (docs/control.md, "T_F limit")
+TOP_FORCE_N: dict[str, float] = {}
 
 
 @dataclass(frozen=True)
@@ -48,6 +48,7 @@ class TopWeld:
     phase: str
     tms_max_c: float
     thermocouple_max_c: float
+    guarded_steps: int
 
 
 def top_of_range_weld(
@@ -82,6 +83,7 @@ def top_of_range_weld(
         phase=run.phase,
         tms_max_c=float(np.nanmax(series.tool_temperature_c)),
         thermocouple_max_c=graph.machine.machine.weld_max_thermocouple_c,
+        guarded_steps=series.controllers["temperature"].guarded_steps,
     )
 
 
@@ -92,6 +94,13 @@ def main(argv: list[str]) -> int:
     parser.add_argument("--profiles", default="fpj,paper")
     parser.add_argument("--seeds", default="3")
     parser.add_argument("--plant", default="physical", choices=("physical", "ideal"))
+    parser.add_argument(
+        "--guard-band",
+        type=float,
+        default=None,
+        metavar="K",
+        help="the temperature MPC's limit_guard_band_c (default: the node's)",
+    )
     args = parser.parse_args(argv)
     cases = [(m, vs) for m, vs in CASES if not args.materials or m in args.materials]
     seeds = [int(s) for s in args.seeds.split(",")]
@@ -101,6 +110,9 @@ def main(argv: list[str]) -> int:
             output_dir=Path(tempfile.mkdtemp(prefix="fpj-top-")),
             controller_profile=profile,
             machine={"plant_model": args.plant},
+            temperature_mpc={}
+            if args.guard_band is None
+            else {"limit_guard_band_c": args.guard_band},
         )
         with InProcessGraph(options) as g:
             for material, rates in cases:
@@ -115,7 +127,8 @@ def main(argv: list[str]) -> int:
                             f"limit={w.limit_c:g} {w.phase:<7} "
                             f"max TMS {w.tms_max_c:.2f} "
                             f"max thermocouple {w.thermocouple_max_c:.2f} "
-                            f"margin {w.limit_c - max(w.tms_max_c, w.thermocouple_max_c):.2f} K",
+                            f"margin {w.limit_c - max(w.tms_max_c, w.thermocouple_max_c):.2f} K "
+                            f"guarded steps {w.guarded_steps}",
                             flush=True,
                         )
     return 0 if ok else 1

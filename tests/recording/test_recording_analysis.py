@@ -101,6 +101,9 @@ def test_report_matches_samples(
     assert (
         row["model_temperature"] == "synthetic temperature model" and row["profile_force"] == "fpj"
     )
+    # no step overridden by the model-free T_F guard (its reason empty in every step)
+    assert report.guarded_steps == {"force": 0, "temperature": 0}
+    assert row["guarded_steps_temperature"] == 0
 
 
 def test_aborted_weld_window_ends_with_feed(aborted_weld: SyntheticWeld, tmp_path: Path) -> None:

@@ -106,9 +106,9 @@ def test_check_with_a_fixed_parameter_is_a_what_if_that_writes_nothing(
     assert main(["--check", "--friction-velocity-coeff", "0.8"]) == 1
     out = capsys.readouterr().out
     assert Path(plant_table.__file__).read_text(encoding="utf-8") == table
-    unreachable = [line for line in out.splitlines() if "UNREACHABLE" in line]
-    assert len(unreachable) == 1 and "T6 ppscf_2024" in unreachable[0], unreachable
-    assert "reachability MISSED" in out
+    # lambda_v 0.8 on the PE-HD row: eq. (7)'s fit leaves Table 2 (c4 -15 %), a miss it reports
+    assert "targets: sysid MISSED, reachability met" in out
+    assert "UNREACHABLE" not in out
 
 
 def test_disturbance_calibration_rewrites_the_material_database_module(tmp_path: Path) -> None:

@@ -244,13 +244,14 @@ PAPER_FORCE_INACTIVE = (
 )
 
 #: what the paper profile takes from the caller: safety limits of the data inputs and of T_F
-#: (the material's T_F limit less its margin, and T_max, as a soft bound: not the paper's, a
-#: safety bound of the project that no profile goes without)
+#: (the material's T_F limit less its margin, and T_max, as a soft bound; the model-free T_F
+#: guard's band: not the paper's, safety bounds of the project that no profile goes without)
 PAPER_TEMPERATURE_CALLER_FIELDS = (
     "stale_after_s",
     "detect_frozen_sensors",
     "temperature_max_c",
     "limit_margin_c",
+    "limit_guard_band_c",
 )
 PAPER_FORCE_CALLER_FIELDS = (
     "force_stale_after_s",

@@ -78,6 +78,10 @@ class TemperatureControllerConfig:
         terminal_weight_factor: extra weight on the last stage.
         overshoot_limit_c: soft bound ``T_F <= T_set + limit`` over the horizon, K.
         temperature_max_c: soft bound ``T_F <= T_max`` at all times, degC.
+        limit_guard_band_c: the model-free guard below the MPC: while the measured T_F is
+            within this band of the material's T_F limit, the first move is the fastest
+            deceleration the speed band allows, whatever the MPC planned (its bound is a bound
+            on its prediction; docs/safety.md, "T_F limit"), K (> 0).
         limit_margin_c: the soft bound also keeps ``T_F <= T_limit - margin``, where
             ``T_limit`` is the weld material's T_F limit given to each step, K.
         unreachable_margin_c: how far beyond the reachable steady temperatures the MPC's
@@ -158,6 +162,7 @@ class TemperatureControllerConfig:
     unreachable_margin_c: float = 20.0
     temperature_max_c: float = 500.0
     limit_margin_c: float = 13.0
+    limit_guard_band_c: float = 8.0
     soft_weight_linear: float = 1.0e3
     soft_weight_quadratic: float = 1.0e5
     stale_after_s: float = 0.5
@@ -205,6 +210,7 @@ class TemperatureControllerConfig:
             "unreachable_margin_c",
             "temperature_max_c",
             "limit_margin_c",
+            "limit_guard_band_c",
             "stale_after_s",
             "temperature_window_s",
             "max_torque_window_s",
@@ -351,7 +357,8 @@ class TemperatureStepResult(ControllerStepResult):
     """One step of the temperature controller.
 
     The safe move (``fallback``) is ``u = 0``; ``limited``: the first move was cut to keep the
-    speed within its bounds (the common fields: :class:`ControllerStepResult`).
+    speed within its bounds or by the T_F guard (the common fields:
+    :class:`ControllerStepResult`).
 
     Attributes:
         acceleration_rpm_s: ``u`` to send, 1/min/s (0 on a fallback).
@@ -361,6 +368,7 @@ class TemperatureStepResult(ControllerStepResult):
         torque_nm: filtered torque used in A(M), N*m.
         speed_rpm: measured speed, 1/min.
         disturbance_c: estimated disturbance ``d``, degC.
+        guard_reason: why the T_F guard overrode the move (empty when it did not).
     """
 
     acceleration_rpm_s: float
@@ -370,6 +378,7 @@ class TemperatureStepResult(ControllerStepResult):
     torque_nm: float
     speed_rpm: float
     disturbance_c: float
+    guard_reason: str = ""
 
     @property
     def predicted_temperature_c(self) -> FloatArray:
@@ -621,6 +630,9 @@ class TemperatureController:
         else:
             u = float(mpc_result.first_move[0])
             u_lim = self._limit(u, speed_rpm)
+        u_lim, guard = self._guard(
+            u_lim, temp_meas if temp_ok else math.nan, speed_rpm, tool_temperature_limit_c
+        )
         self._last_u = u_lim
         self._last_torque = torque_f
         kf_x = self._kf.x if self._kf is not None else np.full(self._n_x + 1, math.nan)
@@ -639,7 +651,34 @@ class TemperatureController:
             speed_rpm=speed_rpm,
             disturbance_c=float(kf_x[self._n_x]),
             mpc=mpc_result,
+            guard_reason=guard,
         )
+
+    def _guard(
+        self, u: float, temperature_c: float, speed_rpm: float, limit_c: float
+    ) -> tuple[float, str]:
+        """The model-free T_F guard: ``u`` and why it was overridden (empty: it was not).
+
+        While the measured T_F lies within ``limit_guard_band_c`` of the material's limit, the
+        move is the fastest deceleration that keeps the speed at or above ``n_min`` (a speed
+        it does not know: ``u`` at most 0). Nothing of the model enters.
+        """
+        cfg = self.config
+        threshold = limit_c - cfg.limit_guard_band_c
+        if not (math.isfinite(temperature_c) and temperature_c >= threshold):
+            return u, ""
+        if math.isfinite(speed_rpm):
+            floor = (cfg.speed_min_rpm - speed_rpm) / cfg.step_s
+            brake = min(0.0, max(-cfg.acceleration_limit_rpm_s, floor))
+        else:
+            brake = 0.0
+        if u <= brake:
+            return u, ""
+        why = (
+            f"T_F guard: measured {temperature_c:.1f} degC >= limit {limit_c:g} degC - "
+            f"{cfg.limit_guard_band_c:g} K: {brake:.0f} 1/min/s instead of {u:.0f}"
+        )
+        return brake, why
 
     def _mpc_step_data(
         self,

@@ -75,7 +75,8 @@ class ControllerSeries:
 
     ``profile`` and ``model``: the controller profile and the model file of the weld's
     active steps (the last step's when none was active; empty in bags written before the
-    diagnostics named them).
+    diagnostics named them). ``guarded_steps``: steps whose move the model-free T_F guard
+    overrode (``output_guard_reason``; 0 in bags written before it).
     """
 
     t_s: NDArray[np.float64] = field(default_factory=_empty)
@@ -85,6 +86,7 @@ class ControllerSeries:
     setpoint: NDArray[np.float64] = field(default_factory=_empty)
     profile: str = ""
     model: str = ""
+    guarded_steps: int = 0
 
 
 @dataclass
@@ -270,6 +272,7 @@ def load_weld_series(reader: WeldLog) -> WeldSeries:
                 setpoint,
                 profile=str(getattr(named[-1], "profile", "")) if named else "",
                 model=str(getattr(named[-1], "model", "")) if named else "",
+                guarded_steps=sum(bool(getattr(m, "output_guard_reason", "")) for m in decoded),
             )
     # without set-point topics, the set-point is what the active controller tracked
     for controller, attr in (("temperature", "temperature_setpoint"), ("force", "force_setpoint")):
@@ -433,6 +436,7 @@ class WeldReport:
     notes: str = ""
     profile: dict[str, str] = field(default_factory=dict)
     model: dict[str, str] = field(default_factory=dict)
+    guarded_steps: dict[str, int] = field(default_factory=dict)
 
     def row(self) -> dict[str, Any]:
         """Flat dict (one CSV / JSON row)."""
@@ -572,4 +576,5 @@ def weld_report(series: WeldSeries, config: StationaryWindowConfig | None = None
         notes="; ".join(series.thermal_flags),
         profile={name: c.profile for name, c in sorted(series.controllers.items())},
         model={name: c.model for name, c in sorted(series.controllers.items())},
+        guarded_steps={name: c.guarded_steps for name, c in sorted(series.controllers.items())},
     )

@@ -460,6 +460,7 @@ def _diagnostics(
         planned_input=np.zeros(horizon),
         setpoint_clamp_reason="",
         output_limit=290.0 if controller == "temperature" else math.nan,
+        output_guard_reason="",
         profile="fpj",
         model=f"synthetic {controller} model",
     )
