@@ -111,6 +111,34 @@ def test_check_with_a_fixed_parameter_is_a_what_if_that_writes_nothing(
     assert "UNREACHABLE" not in out
 
 
+def test_derive_writes_the_derived_rows_of_the_committed_reference(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """``--derive``: nothing refitted; the rows it writes are the committed ones (which
+    ``test_studies_plant_table`` holds to ``derive_row``), into the table file it is given."""
+    script = Path(__file__).resolve().parents[2] / "scripts" / "calibrate_plant.py"
+    main = runpy.run_path(str(script), run_name="calibrate_plant")["main"]
+    target = tmp_path / "plant_table.py"
+    target.write_text(Path(plant_table.__file__).read_text(encoding="utf-8"))
+    main.__globals__["TABLE_PATH"] = target
+    assert main(["--derive"]) == 0
+    assert f"wrote {target}" in capsys.readouterr().out
+    assert runpy.run_path(str(target))["THERMAL_ROWS"] == THERMAL_ROWS
+
+
+def test_an_unknown_material_of_the_disturbance_pass_is_refused_before_any_weld(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    script = Path(__file__).resolve().parents[2] / "scripts" / "calibrate_plant.py"
+    main = runpy.run_path(str(script), run_name="calibrate_plant")["main"]
+    with pytest.raises(SystemExit) as exc:
+        main(["--disturbances", str(tmp_path), "--materials", "ppscf_2024,steel"])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[-1].endswith("--materials: unknown combination(s) steel")
+    assert not any(tmp_path.iterdir())  # no campaign started
+
+
 def test_disturbance_calibration_rewrites_the_material_database_module(tmp_path: Path) -> None:
     """The script's writer: the generated module holds the scaled sets, nothing else moves."""
     target = tmp_path / "process_disturbances.py"
