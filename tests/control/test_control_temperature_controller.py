@@ -241,6 +241,9 @@ def test_the_tf_guard_brakes_at_the_full_rate_near_the_limit(profile: str) -> No
     never below n_min; outside the band the move is the MPC's.
     """
     assert temperature_config(profile, model=TABLE2_PEHD_6082).limit_guard_band_c == 8.0
+    # a safety setting of the caller's, for the paper profile too (not a tuning it ignores)
+    given = temperature_config(profile, model=TABLE2_PEHD_6082, limit_guard_band_c=3.0)
+    assert given.limit_guard_band_c == 3.0
     # the MPC's own bound 0.5 K below the limit: at 283 degC it brakes less or heats up
     cfg = temperature_config(profile, model=TABLE2_PEHD_6082, limit_margin_c=0.5)
     hot = SampleBlock.of(0.95, 0.01, np.full(6, 283.0))

@@ -161,6 +161,7 @@ def test_invalid_live_parameter_change_is_rejected(ros_context, executor) -> Non
         ("model_path", "/nonexistent/model.yaml", "cannot read"),
         ("temperature_setpoint_c", 290.0, "T_F limit 290 degC"),
         ("material", "unobtainium", "unknown material"),
+        ("limit_guard_band_c", 0.1, "limit_guard_band_c out of range"),
     ):
         res = node.set_parameters([Parameter(name, value=value)])[0]
         assert not res.successful and match in res.reason, (name, res.reason)
@@ -171,6 +172,10 @@ def test_invalid_live_parameter_change_is_rejected(ros_context, executor) -> Non
     assert node.controller.mpc.config.prediction_horizon == 40
     assert node.set_parameters([Parameter("tau_s", value=12.0)])[0].successful
     assert node.controller.config.model.tau_s == 12.0
+    # the model-free guard's band: a node parameter of its own, live
+    assert node.controller.config.limit_guard_band_c == 8.0
+    assert node.set_parameters([Parameter("limit_guard_band_c", value=10.0)])[0].successful
+    assert node.controller.config.limit_guard_band_c == 10.0
 
 
 @pytest.mark.parametrize(
