@@ -7,10 +7,13 @@ Usage (in the workspace, ``source scripts/env.sh``; a ROS domain of your own)::
     python scripts/diagnose_offset.py --machine '{"disturbance_scale": 0.0}'
     python scripts/diagnose_offset.py --machine '{"plant_model": "ideal"}'
     python scripts/diagnose_offset.py --profile 600 --setpoint 240 --machine '{...}'
+    python scripts/diagnose_offset.py --table 6 --controller-profile paper \
+        --machine '{"disturbance_scale": 0.0}'          # the paper's rows of Table 6
 
 Each row is one weld through the in-process graph (seed 0, 200 mm, lock-step) with bags in
-``--output``; it prints |T̄_F − T_set| and σ_TF over the stationary window, and with
-``--profile V --setpoint T`` the mean error and speed per 10 mm of seam of that row.
+``--output`` (``--table``: the paper's rows of that table, as ``fpj-campaign`` welds them); it
+prints |T̄_F − T_set| and σ_TF over the stationary window, and with ``--profile V --setpoint T``
+the mean error and speed per 10 mm of seam of that row.
 """
 
 from __future__ import annotations
@@ -27,6 +30,7 @@ import numpy as np
 from fpj_common.jobs import WeldJobSpec
 from fpj_recording.bag.analysis import WeldSeries, load_weld_series, weld_report
 from fpj_recording.bag.reader import WeldBagReader
+from fpj_studies.campaign import campaign_rows
 from fpj_studies.errors import StudiesError
 from fpj_studies.graph import GraphOptions, InProcessGraph
 
@@ -57,6 +61,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--profile", type=float, default=None, metavar="V", help="feed rate")
     parser.add_argument("--setpoint", type=float, default=240.0, metavar="T")
     parser.add_argument("--output", type=Path, default=None)
+    parser.add_argument(
+        "--table", choices=("4", "5", "6"), default=None, help="the paper's rows of this table"
+    )
     args = parser.parse_args(argv)
     output = args.output or Path(tempfile.mkdtemp(prefix="fpj-offset-"))
     output.mkdir(parents=True, exist_ok=True)
@@ -68,29 +75,44 @@ def main(argv: list[str] | None = None) -> int:
         machine=args.machine,
     )
     try:
-        _run(options, args.profile, args.setpoint)
+        _run(options, args.profile, args.setpoint, _jobs(args.table))
     except StudiesError as exc:  # a refused parameter or job: one line, no traceback
         print(f"diagnose_offset: {exc}", file=sys.stderr)
         return 2
     return 0
 
 
-def _run(options: GraphOptions, profile: float | None, profile_setpoint: float) -> None:
-    """Weld the rows (only ``profile``/``profile_setpoint`` if a profile is asked for)."""
+def _jobs(table: str | None) -> list[WeldJobSpec]:
+    """The weld jobs: the built-in rows, or the paper's rows of ``table``."""
+    if table is not None:
+        return [r.job(seam_length_mm=200.0, seed=0) for r in campaign_rows((table,))]
+    return [
+        WeldJobSpec(
+            weld_id=f"{material}-{feed:.0f}-{setpoint:.0f}",
+            material=material,
+            feed_rate_mm_min=feed,
+            force_setpoint_n=2000.0,
+            temperature_setpoint_c=setpoint,
+            n_start_rpm=500.0,
+            seam_length_mm=200.0,
+            seed=0,
+        )
+        for material, feed, setpoint in ROWS
+    ]
+
+
+def _run(
+    options: GraphOptions,
+    profile: float | None,
+    profile_setpoint: float,
+    jobs: list[WeldJobSpec],
+) -> None:
+    """Weld the jobs (only ``profile``/``profile_setpoint`` if a profile is asked for)."""
     with InProcessGraph(options) as graph:
-        for material, feed, setpoint in ROWS:
+        for job in jobs:
+            feed, setpoint = job.feed_rate_mm_min, job.temperature_setpoint_c
             if profile is not None and (feed, setpoint) != (profile, profile_setpoint):
                 continue
-            job = WeldJobSpec(
-                weld_id=f"{material}-{feed:.0f}-{setpoint:.0f}",
-                material=material,
-                feed_rate_mm_min=feed,
-                force_setpoint_n=2000.0,
-                temperature_setpoint_c=setpoint,
-                n_start_rpm=500.0,
-                seam_length_mm=200.0,
-                seed=0,
-            )
             run = graph.run_weld(job)
             assert run.bag_path is not None
             with WeldBagReader(run.bag_path) as reader:
