@@ -126,7 +126,7 @@ def test_topic_setpoint_1000c_is_clamped_with_the_reason(tmp_path: Path) -> None
 #: per material the feed rate of tests/integration/top_of_range.py with the highest T_F
 #: peak on the physical plant (docs/control.md, "T_F limit"), and the seeds run: of that
 #: study's five, 1 has the hottest sample on PPS-CF / 2024 (the paper profile at 450 mm/min:
-#: 410.2 degC, over the limit, without the model-free T_F guard; 407.6 with it), and both
+#: 410.2 degC TMS, over the limit, without the model-free T_F guard; 408.4 with it), and both
 #: reach the top of the range on every material and profile
 WORST_FEED_RATE_MM_MIN = {"pehd_6082": 450.0, "pa6gf30_6082": 225.0, "ppscf_2024": 450.0}
 TOP_SEEDS = (1, 5)
