@@ -32,9 +32,6 @@ CASES = (
     ("pa6gf30_6082", (225.0, 600.0)),
     ("ppscf_2024", (300.0, 450.0)),
 )
-#: F_set of the top-of-range welds where the preset's cannot reach the top (NaN elsewhere:
-#: the preset's); none is needed on the physical plant as it is (docs/control.md, "T_F limit")
-TOP_FORCE_N: dict[str, float] = {}
 
 
 @dataclass(frozen=True)
@@ -69,7 +66,6 @@ def top_of_range_weld(
         seam_length_mm=seam_length_mm,
         seed=seed,
         n_start_rpm=200.0 if feed_rate_mm_min < 200.0 else math.nan,  # paper, section 6.1
-        force_setpoint_n=TOP_FORCE_N.get(material, math.nan),
     )
     run = graph.run_weld(job)
     assert run.bag_path is not None
