@@ -9,11 +9,15 @@ Usage (in the workspace, ``source scripts/env.sh``; a ROS domain of your own)::
     python scripts/diagnose_offset.py --profile 600 --setpoint 240 --machine '{...}'
     python scripts/diagnose_offset.py --table 6 --controller-profile paper \
         --machine '{"disturbance_scale": 0.0}'          # the paper's rows of Table 6
+    python scripts/diagnose_offset.py --table 6 --controller-profile paper \
+        --machine '{"disturbance_scale": 0.0}' --plant '{"tip_lag_s": 6.67}'  # a what-if
 
 Each row is one weld through the in-process graph (seed 0, 200 mm, lock-step) with bags in
 ``--output`` (``--table``: the paper's rows of that table, as ``fpj-campaign`` welds them); it
 prints |T̄_F − T_set| and σ_TF over the stationary window, and with ``--profile V --setpoint T``
-the mean error and speed per 10 mm of seam of that row.
+the mean error and speed per 10 mm of seam of that row. ``--plant`` multiplies fields of each
+row's physical plant (``fpj_sim.core.plant.PlantParams``, as ``plant_table.plant_params`` gives
+it) by factors: a what-if of a plant mismatch the controllers do not know of (nothing written).
 """
 
 from __future__ import annotations
@@ -23,6 +27,7 @@ import json
 import os
 import sys
 import tempfile
+from dataclasses import fields, replace
 from pathlib import Path
 
 import numpy as np
@@ -30,6 +35,9 @@ import numpy as np
 from fpj_common.jobs import WeldJobSpec
 from fpj_recording.bag.analysis import WeldSeries, load_weld_series, weld_report
 from fpj_recording.bag.reader import WeldBagReader
+from fpj_sim.core.plant import PlantParams
+from fpj_sim.core.plant_table import plant_params
+from fpj_sim.errors import ConfigError
 from fpj_studies.campaign import campaign_rows
 from fpj_studies.errors import StudiesError
 from fpj_studies.graph import GraphOptions, InProcessGraph
@@ -52,11 +60,27 @@ def _params(text: str) -> dict[str, object]:
     return value
 
 
+def _plant_factors(text: str) -> dict[str, float]:
+    value = _params(text)
+    known = {f.name for f in fields(PlantParams) if f.type in ("float", float)}
+    unknown = sorted(set(value) - known)
+    if unknown:
+        msg = f"not a factor field of PlantParams: {', '.join(unknown)} (known: {sorted(known)})"
+        raise argparse.ArgumentTypeError(msg)
+    if not all(isinstance(v, int | float) and v > 0 for v in value.values()):
+        msg = f"plant factors must be positive numbers, got {text!r}"
+        raise argparse.ArgumentTypeError(msg)
+    return {k: float(v) for k, v in value.items()}
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the rows and print their mean error; 0 on success."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--temperature-mpc", type=_params, default={}, metavar="JSON")
     parser.add_argument("--machine", type=_params, default={}, metavar="JSON")
+    parser.add_argument(
+        "--plant", type=_plant_factors, default={}, metavar="JSON", help="factors on PlantParams"
+    )
     parser.add_argument("--controller-profile", default="fpj")
     parser.add_argument("--profile", type=float, default=None, metavar="V", help="feed rate")
     parser.add_argument("--setpoint", type=float, default=240.0, metavar="T")
@@ -74,9 +98,12 @@ def main(argv: list[str] | None = None) -> int:
         temperature_mpc=args.temperature_mpc,
         machine=args.machine,
     )
+    jobs = _jobs(args.table)
     try:
-        _run(options, args.profile, args.setpoint, _jobs(args.table))
-    except StudiesError as exc:  # a refused parameter or job: one line, no traceback
+        for material in sorted({job.material for job in jobs}):  # before any weld
+            plant_with_factors(material, args.plant)
+        _run(options, args.profile, args.setpoint, jobs, args.plant)
+    except (StudiesError, ConfigError) as exc:  # a refused parameter, job or plant: one line
         print(f"diagnose_offset: {exc}", file=sys.stderr)
         return 2
     return 0
@@ -101,11 +128,22 @@ def _jobs(table: str | None) -> list[WeldJobSpec]:
     ]
 
 
+def plant_with_factors(material: str, factors: dict[str, float]) -> PlantParams:
+    """The physical plant of ``material`` with each field of ``factors`` multiplied by it.
+
+    Raises:
+        ConfigError: the changed plant is not valid (``PlantParams`` says why).
+    """
+    base = plant_params(material)
+    return replace(base, **{k: getattr(base, k) * v for k, v in factors.items()})
+
+
 def _run(
     options: GraphOptions,
     profile: float | None,
     profile_setpoint: float,
     jobs: list[WeldJobSpec],
+    plant_factors: dict[str, float],
 ) -> None:
     """Weld the jobs (only ``profile``/``profile_setpoint`` if a profile is asked for)."""
     with InProcessGraph(options) as graph:
@@ -113,6 +151,10 @@ def _run(
             feed, setpoint = job.feed_rate_mm_min, job.temperature_setpoint_c
             if profile is not None and (feed, setpoint) != (profile, profile_setpoint):
                 continue
+            if plant_factors:  # the machine core's plant for this weld, as the Monte Carlo sets it
+                sim = graph.machine.machine
+                plant = plant_with_factors(job.material, plant_factors)
+                sim.set_config(replace(sim.config, plant_params=plant))
             run = graph.run_weld(job)
             assert run.bag_path is not None
             with WeldBagReader(run.bag_path) as reader:

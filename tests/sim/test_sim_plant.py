@@ -42,6 +42,9 @@ def test_invalid_plant_parameters_are_rejected() -> None:
         replace(PEHD, zone_capacity_j_k=0.0)
     with pytest.raises(ConfigError):
         replace(PEHD, friction_variation=math.nan)
+    for share in (0.0, 1.2):
+        with pytest.raises(ConfigError, match=r"heat_into_sheet must lie in \(0, 1\], got"):
+            replace(PEHD, heat_into_sheet=share)
     with pytest.raises(ConfigError):
         MachineConfig(plant_model="exact")
     with pytest.raises(ConfigError):

@@ -5,6 +5,8 @@ from __future__ import annotations
 import runpy
 from pathlib import Path
 
+import pytest
+
 SCRIPT = Path(__file__).resolve().parents[2] / "scripts" / "diagnose_offset.py"
 
 
@@ -17,3 +19,64 @@ def test_a_table_gives_the_papers_rows_as_the_campaign_welds_them() -> None:
     assert {j.material for j in table6} == {"ppscf_2024"}
     assert {j.force_setpoint_n for j in table6} == {2500.0}
     assert len(jobs(None)) == 6 and {j.force_setpoint_n for j in jobs(None)} == {2000.0}
+
+
+def _script() -> dict[str, object]:
+    return runpy.run_path(str(SCRIPT), run_name="diagnose_offset")
+
+
+def test_plant_factors_multiply_only_the_named_fields() -> None:
+    from dataclasses import asdict
+
+    from fpj_sim.core.plant_table import plant_params
+    from fpj_sim.errors import ConfigError
+
+    plant_with_factors = _script()["plant_with_factors"]
+    base = plant_params("ppscf_2024")
+    changed = plant_with_factors("ppscf_2024", {"tip_lag_s": 2.0, "zone_capacity_j_k": 0.5})
+    assert changed.tip_lag_s == 2.0 * base.tip_lag_s
+    assert changed.zone_capacity_j_k == 0.5 * base.zone_capacity_j_k
+    named = ("tip_lag_s", "zone_capacity_j_k")
+    others = {k: v for k, v in asdict(changed).items() if k not in named}
+    assert others == {k: v for k, v in asdict(base).items() if k in others}
+    with pytest.raises(ConfigError, match="heat_into_sheet must lie in"):
+        plant_with_factors("ppscf_2024", {"heat_into_sheet": 2.0})
+
+
+def test_a_plant_the_factors_make_invalid_is_refused_in_one_line(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    assert _script()["main"](["--table", "6", "--plant", '{"heat_into_sheet": 2.0}']) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("diagnose_offset: plant heat_into_sheet must lie in (0, 1]")
+    assert len(err.splitlines()) == 1
+
+
+@pytest.mark.parametrize(
+    ("text", "reason"),
+    [
+        ('{"bogus": 2}', "not a factor field of PlantParams: bogus"),
+        ('{"tip_lag_s": -1}', "plant factors must be positive numbers"),
+        ('{"tip_lag_s": "2"}', "plant factors must be positive numbers"),
+        ("[1]", "expected a JSON object"),
+    ],
+)
+def test_bad_plant_factors_are_refused_before_any_weld(
+    text: str, reason: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    main = _script()["main"]
+    with pytest.raises(SystemExit) as exc:
+        main(["--plant", text])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert reason in err and "Traceback" not in err
+
+
+def test_plant_factors_reach_the_weld(tmp_path: Path, capfd: pytest.CaptureFixture[str]) -> None:
+    """A third of the heat into the sheet: even n_max leaves 450 mm/min / 240 degC far short."""
+    main = _script()["main"]
+    args = ["--profile", "450", "--setpoint", "240", "--output", str(tmp_path)]
+    assert main([*args, "--plant", '{"heat_into_sheet": 0.3333}']) == 0
+    line = next(x for x in capfd.readouterr().out.splitlines() if x.startswith("pehd_6082-450"))
+    error_k = float(line.split("T_F - T_set ")[1].split(" K")[0])
+    assert error_k < -40.0, line

@@ -142,8 +142,11 @@ class PlantParams:
             self.thickness_correlation_mm,
             self.advection_correlation_mm,
         )
-        if not all(v > 0 for v in positive) or not 0 < self.heat_into_sheet <= 1:
+        if not all(v > 0 for v in positive):
             msg = f"plant capacities, H, lags, correlation lengths must be > 0: {self}"
+            raise ConfigError(msg)
+        if not 0 < self.heat_into_sheet <= 1:
+            msg = f"plant heat_into_sheet must lie in (0, 1], got {self.heat_into_sheet!r}"
             raise ConfigError(msg)
         if self.zone_loss_w_k + self.surround_loss_w_k <= 0:
             msg = "the plant needs a loss to ambient (G_b or G_in > 0)"
