@@ -14,7 +14,8 @@ Usage (in the workspace, ``source scripts/env.sh``; a ROS domain of your own)::
 
 Each row is one weld through the in-process graph (seed 0, 200 mm, lock-step) with bags in
 ``--output`` (``--table``: the paper's rows of that table, as ``fpj-campaign`` welds them); it
-prints |T̄_F − T_set| and σ_TF over the stationary window, and with ``--profile V --setpoint T``
+prints T̄_F − T_set and σ_TF over the stationary window and the highest T_F over the first
+60 mm (the initial overshoot) against T_set, and with ``--profile V --setpoint T``
 the mean error and speed per 10 mm of seam of that row. ``--plant`` multiplies fields of each
 row's physical plant (``fpj_sim.core.plant.PlantParams``, as ``plant_table.plant_params`` gives
 it) by factors: a what-if of a plant mismatch the controllers do not know of (nothing written).
@@ -162,11 +163,20 @@ def _run(
             report = weld_report(series)
             print(
                 f"{job.weld_id}: T_F - T_set {report.tool_temperature_c.mean - setpoint:+.2f} K, "
-                f"sigma {report.tool_temperature_c.std:.2f} K",
+                f"sigma {report.tool_temperature_c.std:.2f} K, "
+                f"peak over 0-60 mm {_early_peak_c(series) - setpoint:+.1f} K",
                 flush=True,
             )
             if profile is not None:
                 _print_profile(series, setpoint)
+
+
+def _early_peak_c(series: WeldSeries) -> float:
+    """The highest T_F between the feed start and 60 mm (the initial overshoot), degC."""
+    t = np.asarray(series.tool_temperature_t_s)
+    x_mm = np.interp(t, np.asarray(series.axis_t_s), np.asarray(series.seam_position_mm))
+    early = (x_mm > 0.01) & (x_mm < 60.0)
+    return float(np.asarray(series.tool_temperature_c)[early].max()) if early.any() else np.nan
 
 
 def _print_profile(series: WeldSeries, setpoint: float) -> None:

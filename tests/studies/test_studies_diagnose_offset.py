@@ -79,4 +79,6 @@ def test_plant_factors_reach_the_weld(tmp_path: Path, capfd: pytest.CaptureFixtu
     assert main([*args, "--plant", '{"heat_into_sheet": 0.3333}']) == 0
     line = next(x for x in capfd.readouterr().out.splitlines() if x.startswith("pehd_6082-450"))
     error_k = float(line.split("T_F - T_set ")[1].split(" K")[0])
+    peak_k = float(line.split("peak over 0-60 mm ")[1].split(" K")[0])
     assert error_k < -40.0, line
+    assert error_k - 15.0 < peak_k < error_k + 15.0, line  # still heating in the first 60 mm
