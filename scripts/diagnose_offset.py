@@ -11,6 +11,8 @@ Usage (in the workspace, ``source scripts/env.sh``; a ROS domain of your own)::
         --machine '{"disturbance_scale": 0.0}'          # the paper's rows of Table 6
     python scripts/diagnose_offset.py --table 6 --controller-profile paper \
         --machine '{"disturbance_scale": 0.0}' --plant '{"tip_lag_s": 6.67}'  # a what-if
+    python scripts/diagnose_offset.py --table 4 --controller-profile paper \
+        --paper-setting 'disturbance_model="input"'     # a what-if of the paper profile
 
 Each row is one weld through the in-process graph (seed 0, 200 mm, lock-step) with bags in
 ``--output`` (``--table``: the paper's rows of that table, as ``fpj-campaign`` welds them); it
@@ -19,6 +21,9 @@ prints T̄_F − T_set and σ_TF over the stationary window and the highest T_F 
 the mean error and speed per 10 mm of seam of that row. ``--plant`` multiplies fields of each
 row's physical plant (``fpj_sim.core.plant.PlantParams``, as ``plant_table.plant_params`` gives
 it) by factors: a what-if of a plant mismatch the controllers do not know of (nothing written).
+``--paper-setting FIELD=JSON`` (repeatable, with ``--controller-profile paper``) replaces a
+setting of the paper profile's temperature MPC (``fpj_control.core.profiles.PAPER_TEMPERATURE``)
+in this process only: a what-if of another reading of the paper, no longer the paper profile.
 """
 
 from __future__ import annotations
@@ -74,6 +79,33 @@ def _plant_factors(text: str) -> dict[str, float]:
     return {k: float(v) for k, v in value.items()}
 
 
+def _paper_setting(text: str) -> tuple[str, object]:
+    from fpj_control.core.profiles import PAPER_TEMPERATURE
+
+    name, sep, value = text.partition("=")
+    known = [s.field for s in PAPER_TEMPERATURE]
+    if not sep or name not in known:
+        msg = f"expected FIELD=JSON with FIELD one of {', '.join(known)}, got {text!r}"
+        raise argparse.ArgumentTypeError(msg)
+    try:
+        return name, json.loads(value)
+    except json.JSONDecodeError:
+        msg = f'{name}: the value is not JSON (a string needs quotes: {name}="..."): {value!r}'
+        raise argparse.ArgumentTypeError(msg) from None
+
+
+def replace_paper_settings(changes: dict[str, object]) -> None:
+    """Replace settings of the paper profile's temperature MPC in this process (a what-if)."""
+    from fpj_control.core import profiles
+
+    profiles.PAPER_TEMPERATURE = tuple(
+        profiles.ProfileSetting(s.field, changes[s.field], "diagnose_offset.py --paper-setting")
+        if s.field in changes
+        else s
+        for s in profiles.PAPER_TEMPERATURE
+    )
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the rows and print their mean error; 0 on success."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -83,6 +115,14 @@ def main(argv: list[str] | None = None) -> int:
         "--plant", type=_plant_factors, default={}, metavar="JSON", help="factors on PlantParams"
     )
     parser.add_argument("--controller-profile", default="fpj")
+    parser.add_argument(
+        "--paper-setting",
+        type=_paper_setting,
+        action="append",
+        default=[],
+        metavar="FIELD=JSON",
+        help="what-if: a setting of the paper profile's temperature MPC replaced",
+    )
     parser.add_argument("--profile", type=float, default=None, metavar="V", help="feed rate")
     parser.add_argument("--setpoint", type=float, default=240.0, metavar="T")
     parser.add_argument("--output", type=Path, default=None)
@@ -90,6 +130,10 @@ def main(argv: list[str] | None = None) -> int:
         "--table", choices=("4", "5", "6"), default=None, help="the paper's rows of this table"
     )
     args = parser.parse_args(argv)
+    if args.paper_setting and args.controller_profile != "paper":
+        parser.error("--paper-setting needs --controller-profile paper")
+    if args.paper_setting:
+        replace_paper_settings(dict(args.paper_setting))
     output = args.output or Path(tempfile.mkdtemp(prefix="fpj-offset-"))
     output.mkdir(parents=True, exist_ok=True)
     options = GraphOptions(

@@ -82,3 +82,40 @@ def test_plant_factors_reach_the_weld(tmp_path: Path, capfd: pytest.CaptureFixtu
     peak_k = float(line.split("peak over 0-60 mm ")[1].split(" K")[0])
     assert error_k < -40.0, line
     assert error_k - 15.0 < peak_k < error_k + 15.0, line  # still heating in the first 60 mm
+
+
+def test_a_paper_setting_what_if_reaches_the_paper_profiles_config(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    from fpj_control.core import profiles
+    from fpj_control.core.temperature_model import TABLE2_PEHD_6082
+
+    monkeypatch.setattr(profiles, "PAPER_TEMPERATURE", profiles.PAPER_TEMPERATURE)  # restored
+    assert profiles.temperature_config("paper", model=TABLE2_PEHD_6082).disturbance_model == (
+        "output"
+    )
+    _script()["replace_paper_settings"]({"disturbance_model": "input", "temperature_weight": 2.0})
+    config = profiles.temperature_config("paper", model=TABLE2_PEHD_6082)
+    assert (config.disturbance_model, config.temperature_weight) == ("input", 2.0)
+    assert config.acceleration_rate_weight == 0.01  # the rest as the paper profile has it
+
+
+@pytest.mark.parametrize(
+    ("args", "reason"),
+    [
+        (["--paper-setting", 'disturbance_model="input"'], "needs --controller-profile paper"),
+        (["--controller-profile", "paper", "--paper-setting", "nope=1"], "FIELD one of step_s"),
+        (
+            ["--controller-profile", "paper", "--paper-setting", "disturbance_model=input"],
+            "the value is not JSON",
+        ),
+    ],
+)
+def test_bad_paper_settings_are_refused_before_any_weld(
+    args: list[str], reason: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    with pytest.raises(SystemExit) as exc:
+        _script()["main"](args)
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert reason in err and "Traceback" not in err
