@@ -103,6 +103,33 @@ def test_a_draw_depends_on_its_seed_and_name_only(tmp_path: Path) -> None:
     assert abs(c1.mean() - 1.0) < 0.01 and 0.04 < c1.std() < 0.06
 
 
+def test_triangular_and_fixed_parameters_load_and_draw(tmp_path: Path) -> None:
+    """A triangular draw (its peak is not the factor/value ``mode``) and a fixed what-if."""
+    path = tmp_path / "m.yaml"
+    extra = (
+        "  - {name: friction, path: plant.friction_variation, distribution: triangular,"
+        " mode: factor, low: 0.5, peak: 1.0, high: 2.0, source: s}\n"
+        "  - {name: capacity, path: plant.zone_capacity_j_k, distribution: fixed, value: 0.5,"
+        " source: s}\n"
+        "  - {name: ambient, path: machine.ambient_c, distribution: fixed, mode: value,"
+        " value: 35.0, source: s}\n"
+    )
+    path.write_text(_model_text(extra), encoding="utf-8")
+    model = load_model(path)
+    draws = [model.sample(seed) for seed in range(300)]
+    friction = np.array([d["friction"] for d in draws])
+    assert friction.min() >= 0.5 and friction.max() <= 2.0
+    assert abs(np.median(friction) - 1.1) < 0.1  # the triangle (0.5, 1, 2) has its median 1.13
+    assert {d["capacity"] for d in draws} == {0.5} and {d["ambient"] for d in draws} == {35.0}
+    from fpj_sim.core.plant_table import plant_params
+
+    preset = get_preset("ppscf_2024")
+    machine, _ = model.apply(draws[3], MachineConfig(), preset, seed=3)
+    base = plant_params("ppscf_2024")
+    assert machine.plant_params.zone_capacity_j_k == pytest.approx(0.5 * base.zone_capacity_j_k)
+    assert machine.ambient_c == 35.0
+
+
 def test_apply_sets_the_named_fields_of_the_plant(tmp_path: Path) -> None:
     path = tmp_path / "m.yaml"
     path.write_text(_model_text(), encoding="utf-8")
@@ -163,6 +190,20 @@ def test_dropouts_become_temperature_faults() -> None:
             "  - {name: x, path: machine.limits, distribution: uniform, low: 0, high: 1,"
             " source: s}\n",
             "not a number",
+        ),
+        (
+            "  - {name: x, path: machine.ambient_c, distribution: triangular, low: 0, peak: 2,"
+            " high: 1, source: s}\n",
+            "out of order",
+        ),
+        (
+            "  - {name: x, path: machine.ambient_c, distribution: fixed, source: s}\n",
+            "fixed needs value",
+        ),
+        (
+            "  - {name: x, path: machine.ambient_c, distribution: fixed, value: .nan,"
+            " source: s}\n",
+            "value must be a finite number",
         ),
     ],
 )

@@ -6,7 +6,8 @@
 #   material.<field>...  fpj_sim.core.materials.MaterialPreset of the weld's material
 #   plant.<field>        fpj_sim.core.plant.PlantParams of the weld's material (physical plant)
 # and a distribution: normal (mean, std, optional low/high truncation), uniform (low, high),
-# lognormal (median, sigma of the log) or triangular (low, mode, high).
+# lognormal (median, sigma of the log), triangular (low, peak, high) or fixed (value: every weld
+# the same, a what-if plant).
 # mode: factor multiplies the calibrated value (mean 1, std 0.05 = ±5 %); mode: value replaces it.
 # kind: tms_dropouts draws WLAN drop-outs of the TMS as a Poisson process over the feed.
 # Every parameter of a weld is drawn from its own generator seeded by (weld seed, name), so a

@@ -12,8 +12,9 @@ in docs/robustness.md). Each parameter names a field of the plant by its path:
   losses, friction law, the seam disturbance's amplitude and correlation length).
 
 and how it is drawn: ``normal`` (``mean``, ``std``, optional ``low`` / ``high`` truncation),
-``uniform`` (``low``, ``high``), ``lognormal`` (``median``, ``sigma`` of the log) or
-``triangular`` (``low``, ``mode``, ``high``). With ``mode: factor`` the draw multiplies the
+``uniform`` (``low``, ``high``), ``lognormal`` (``median``, ``sigma`` of the log),
+``triangular`` (``low``, ``peak``, ``high``) or ``fixed`` (``value``: every weld the same, a
+what-if plant; the seeds still differ). With ``mode: factor`` the draw multiplies the
 calibrated value (``mean: 1, std: 0.05`` is ±5 %), with ``mode: value`` it replaces it.
 
 One more kind is not a field: ``kind: tms_dropouts`` draws TMS drop-outs of the WLAN link as a
@@ -43,14 +44,15 @@ import yaml
 from fpj_common.yaml_text import yaml_problem
 from fpj_studies.errors import StudyError
 
-DISTRIBUTIONS = ("normal", "uniform", "lognormal", "triangular")
+DISTRIBUTIONS = ("normal", "uniform", "lognormal", "triangular", "fixed")
 MODES = ("factor", "value")
 ROOTS = ("machine", "material", "plant")
 _NEEDS = {
     "normal": ("mean", "std"),
     "uniform": ("low", "high"),
     "lognormal": ("median", "sigma"),
-    "triangular": ("low", "mode", "high"),
+    "triangular": ("low", "peak", "high"),
+    "fixed": ("value",),
 }
 
 
@@ -92,10 +94,12 @@ class Parameter:
         a = self.args
         if self.kind == "tms_dropouts":
             return float(rng.poisson(a["rate_per_min"] * a["horizon_s"] / 60.0))
+        if self.distribution == "fixed":
+            return a["value"]
         if self.distribution == "uniform":
             return float(rng.uniform(a["low"], a["high"]))
         if self.distribution == "triangular":
-            return float(rng.triangular(a["low"], a["mode"], a["high"]))
+            return float(rng.triangular(a["low"], a["peak"], a["high"]))
         if self.distribution == "lognormal":
             return float(a["median"] * math.exp(rng.normal(0.0, a["sigma"])))
         low, high = a.get("low", -math.inf), a.get("high", math.inf)
@@ -278,7 +282,8 @@ def _parameter(item: Any) -> Parameter:
         "normal": args.get("std", 0.0) > 0 and low < high,
         "uniform": low < high,
         "lognormal": args.get("median", 0.0) > 0 and args.get("sigma", 0.0) > 0,
-        "triangular": low <= args.get("mode", math.nan) <= high and low < high,
+        "triangular": low <= args.get("peak", math.nan) <= high and low < high,
+        "fixed": True,  # any finite value: the plant's own validation judges it per weld
     }[distribution]
     if not ok:
         msg = f"parameter {name}: {distribution} arguments out of order or not positive: {args}"
