@@ -103,8 +103,8 @@ def test_a_draw_depends_on_its_seed_and_name_only(tmp_path: Path) -> None:
     assert abs(c1.mean() - 1.0) < 0.01 and 0.04 < c1.std() < 0.06
 
 
-def test_triangular_and_fixed_parameters_load_and_draw(tmp_path: Path) -> None:
-    """A triangular draw (its peak is not the factor/value ``mode``) and a fixed what-if."""
+def test_triangular_fixed_and_lognormal_parameters_load_and_draw(tmp_path: Path) -> None:
+    """Triangular (its peak is not the factor/value ``mode``), fixed and lognormal draws."""
     path = tmp_path / "m.yaml"
     extra = (
         "  - {name: friction, path: plant.friction_variation, distribution: triangular,"
@@ -113,6 +113,8 @@ def test_triangular_and_fixed_parameters_load_and_draw(tmp_path: Path) -> None:
         " source: s}\n"
         "  - {name: ambient, path: machine.ambient_c, distribution: fixed, mode: value,"
         " value: 35.0, source: s}\n"
+        "  - {name: loss, path: plant.zone_loss_w_k, distribution: lognormal, median: 1.0,"
+        " sigma: 0.1, source: s}\n"
     )
     path.write_text(_model_text(extra), encoding="utf-8")
     model = load_model(path)
@@ -121,6 +123,8 @@ def test_triangular_and_fixed_parameters_load_and_draw(tmp_path: Path) -> None:
     assert friction.min() >= 0.5 and friction.max() <= 2.0
     assert abs(np.median(friction) - 1.1) < 0.1  # the triangle (0.5, 1, 2) has its median 1.13
     assert {d["capacity"] for d in draws} == {0.5} and {d["ambient"] for d in draws} == {35.0}
+    loss = np.log([d["loss"] for d in draws])
+    assert abs(np.median(loss)) < 0.02 and 0.08 < loss.std() < 0.12
     from fpj_sim.core.plant_table import plant_params
 
     preset = get_preset("ppscf_2024")
