@@ -60,6 +60,13 @@ def test_default_model_loads_with_a_source_for_every_parameter() -> None:
     assert all(not p.path.startswith("material.thermal.") for p in model.parameters)
 
 
+def test_the_seeds_only_model_leaves_the_calibrated_plant_as_it_is() -> None:
+    model = load_model(default_model_path().with_name("seeds_only.yaml"))
+    assert model.parameters == () and model.sample(5) == {}
+    machine, preset = MachineConfig(), get_preset("ppscf_2024")
+    assert model.apply({}, machine, preset, seed=5) == (machine, preset)
+
+
 def test_plant_draws_reach_the_machine_plant(tmp_path: Path) -> None:
     from fpj_sim.core.config import MachineConfig
     from fpj_sim.core.materials import get_preset
