@@ -12,6 +12,7 @@ import pytest
 from fpj_studies import campaign, weld_main
 from fpj_studies.campaign import CampaignRow, RowResult, campaign_rows
 from fpj_studies.faults import cli as faults_cli
+from fpj_studies.uncertainty import default_model_path
 from fpj_tools import sysid_main
 
 #: the columns issue 16 asks of campaign.csv
@@ -153,6 +154,8 @@ def test_campaign_csv_has_one_line_per_row_and_profile(tmp_path: Path) -> None:
     text = md.read_text(encoding="utf-8")
     assert "T̄_F paper profile" in text and "σ_TF,1s fpj" in text
     assert text.count("| 4 | pehd_6082 |") == 18  # one line per row, both profiles side by side
+    assert campaign.SEED_NOTE in text  # the counts are of one seed: the reader is told so
+    assert default_model_path().with_name("seeds_only.yaml").is_file()  # the file it names
     c = campaign.compare(results)
     assert c.paper_sigma_tf_table4 == (18, 18)
     assert c.paper_sigma_tf_tables56 == (14, 14)

@@ -541,6 +541,15 @@ def summary_lines(results: Sequence[RowResult]) -> list[str]:
     ]
 
 
+#: under the side-by-side table's header: the counts are of one weld per row and profile
+SEED_NOTE = (
+    "One weld per row and profile: a row's σ_TF varies with its seed (`--seed`), and so do the "
+    "counts below; `--monte-carlo N --uncertainty share/fpj_studies/config/seeds_only.yaml` "
+    "welds every row with N seeds on the same plant (docs/robustness.md, docs/sim.md "
+    '"The seed").'
+)
+
+
 def write_tables(
     results: Sequence[RowResult],
     output_dir: Path,
@@ -572,6 +581,8 @@ def write_tables(
         "(profile `fpj`) on the same plant with the same seed. Stationary window: seam 60 mm to "
         "end − 10 mm; a row misses when a T_F sample exceeds the material's T_F limit; "
         "σ_TF,1s is σ of T_F averaged over 1 s; max T_F over the whole weld. " + model_text,
+        "",
+        SEED_NOTE,
         "",
         f"{met} of {len(ours)} fpj welds meet every goal (|T̄_F − T_set| ≤ 2 K on Table 4 and "
         f"≤ 3 K on Tables 5–6, |F̄_a − F_set| ≤ {FORCE_GOAL_N:g} N, σ_F ≤ "
