@@ -67,6 +67,18 @@ def test_the_seeds_only_model_leaves_the_calibrated_plant_as_it_is() -> None:
     assert model.apply({}, machine, preset, seed=5) == (machine, preset)
 
 
+def test_uncertainty_takes_a_file_or_an_installed_models_name(tmp_path: Path) -> None:
+    from fpj_studies.uncertainty import resolve_model_path
+
+    assert resolve_model_path(None) == default_model_path()
+    assert resolve_model_path("seeds_only") == default_model_path().with_name("seeds_only.yaml")
+    assert resolve_model_path("uncertainty") == default_model_path()
+    mine = tmp_path / "seeds_only"  # a file of that name wins
+    mine.write_text("parameters: []\n", encoding="utf-8")
+    assert resolve_model_path(str(mine)) == mine
+    assert resolve_model_path("runs/m.yaml") == Path("runs/m.yaml")  # a path: load_model judges
+
+
 def test_plant_draws_reach_the_machine_plant(tmp_path: Path) -> None:
     from fpj_sim.core.config import MachineConfig
     from fpj_sim.core.materials import get_preset
@@ -345,6 +357,10 @@ def test_engine_domains(tmp_path: Path) -> None:
         (["--monte-carlo", "2", "--profiles", "nope"], "unknown controller profile"),
         (["--monte-carlo", "2", "--domains", "x"], "LOW-HIGH"),
         (["--monte-carlo", "2", "--uncertainty", "/nonexistent.yaml"], "cannot read"),
+        (
+            ["--monte-carlo", "2", "--uncertainty", "seed_only"],
+            "'seed_only' is no file and no installed model (installed: seeds_only, uncertainty)",
+        ),
         (["--monte-carlo", "2", "--tables", "7"], "unknown table"),
     ],
 )

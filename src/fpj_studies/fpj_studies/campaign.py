@@ -544,9 +544,8 @@ def summary_lines(results: Sequence[RowResult]) -> list[str]:
 #: under the side-by-side table's header: the counts are of one weld per row and profile
 SEED_NOTE = (
     "One weld per row and profile: a row's σ_TF varies with its seed (`--seed`), and so do the "
-    "counts below; `--monte-carlo N --uncertainty share/fpj_studies/config/seeds_only.yaml` "
-    "welds every row with N seeds on the same plant (docs/robustness.md, docs/sim.md "
-    '"The seed").'
+    "counts below; `--monte-carlo N --uncertainty seeds_only` welds every row with N seeds on "
+    'the same plant (docs/robustness.md, docs/sim.md "The seed").'
 )
 
 
@@ -657,7 +656,11 @@ def build_parser() -> argparse.ArgumentParser:
     study.add_argument(
         "--monte-carlo", type=int, metavar="N", help="N plant draws per row and profile"
     )
-    study.add_argument("--uncertainty", type=Path, help="uncertainty model YAML (default: ours)")
+    study.add_argument(
+        "--uncertainty",
+        metavar="FILE|NAME",
+        help="uncertainty model YAML or an installed one's name (default: uncertainty)",
+    )
     study.add_argument("--grid", type=Path, help="YAML grid of operating points (not --tables)")
     study.add_argument("--no-bags", action="store_true", help="drop each bag after its KPIs")
     study.add_argument("--resume", action="store_true", help="run only the missing welds")

@@ -752,12 +752,12 @@ def load_grid(path: Path) -> list[CampaignRow]:
 
 def study_settings(args: Any) -> tuple[StudySettings, UncertaintyModel]:
     """The settings of ``fpj-campaign --monte-carlo`` from its parsed arguments."""
-    from fpj_studies.uncertainty import default_model_path
+    from fpj_studies.uncertainty import resolve_model_path
 
     if args.monte_carlo < 1:
         msg = f"--monte-carlo needs N >= 1 draws, got {args.monte_carlo}"
         raise StudyError(msg)
-    model_path = (args.uncertainty or default_model_path()).resolve()
+    model_path = resolve_model_path(args.uncertainty).resolve()
     model = load_model(model_path)
     rows = (
         load_grid(args.grid)

@@ -291,6 +291,31 @@ def _parameter(item: Any) -> Parameter:
     return Parameter(name, path, kind, distribution, mode, args, source)
 
 
+def installed_models() -> dict[str, Path]:
+    """The uncertainty models installed beside the default one, by name (file stem)."""
+    return {p.stem: p for p in sorted(default_model_path().parent.glob("*.yaml"))}
+
+
+def resolve_model_path(text: str | None) -> Path:
+    """The model file ``--uncertainty`` names (``None``: the default model).
+
+    ``text`` is a YAML file or the name of an installed model (``seeds_only``).
+
+    Raises:
+        StudyError: a bare name that is neither a file nor an installed model.
+    """
+    if text is None:
+        return default_model_path()
+    path = Path(text)
+    if path.exists() or len(path.parts) > 1 or path.suffix:
+        return path
+    models = installed_models()
+    if text not in models:
+        msg = f"{text!r} is no file and no installed model (installed: {', '.join(models)})"
+        raise StudyError(msg)
+    return models[text]
+
+
 def load_model(path: Path | None = None) -> UncertaintyModel:
     """Read and check an uncertainty model (default: :func:`default_model_path`).
 
