@@ -1,5 +1,5 @@
 # fpj uncertainty model without parameters: the calibrated simulated machine as it is.
-# `fpj-campaign --monte-carlo N --uncertainty .../seeds_only.yaml` welds every row N times on that
+# `fpj-campaign --monte-carlo N --uncertainty seeds_only` welds every row N times on that
 # one plant; the draws differ only in their seed (the seam's disturbance realisation, the sensor
 # noise), so the study shows how much a row's numbers depend on the seed (docs/robustness.md).
 description: >-
