@@ -7,6 +7,7 @@ import math
 import os
 import subprocess
 import sys
+from dataclasses import replace as dataclasses_replace
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -374,3 +375,45 @@ def test_cli_bad_input_is_one_line_and_exit_2(argv: list[str], match: str) -> No
     assert proc.returncode == 2
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and match in lines[0] and lines[0].startswith("fpj-campaign: error:")
+
+
+def test_summary_counts_the_paper_profiles_rows_within_the_factor_per_draw(
+    tmp_path: Path,
+) -> None:
+    from fpj_studies.campaign import CampaignRow, campaign_rows
+    from fpj_studies.montecarlo import StudyResult, StudySettings, paper_comparison_lines
+
+    rows = tuple(campaign_rows(("6",)))  # paper sigma_TF 11.0, 15.2, 11.3, 16.3 K; factor 2
+    sigma = {  # per row, draws 0 and 1
+        "T6-v300-T300": (6.0, 5.2),  # in, out (< 5.5); median 5.6 in
+        "T6-v300-T340": (7.0, 8.0),  # out (< 7.6), in; median 7.5 out
+        "T6-v450-T300": (6.0, 30.0),  # in, out (> 22.6); median 18 in
+        "T6-v450-T340": (9.0, math.nan),  # in, no value; median 9 in
+    }
+    welds = [
+        {"row": name, "profile": profile, "draw": draw, "t_std_k": value * scale}
+        for name, values in sigma.items()
+        for draw, value in enumerate(values)
+        for profile, scale in (("paper", 1.0), ("fpj", 0.1))
+    ]
+    settings = StudySettings(
+        rows=rows,
+        draws=2,
+        profiles=("paper", "fpj"),
+        seed=0,
+        seam_length_mm=200.0,
+        model_path="m.yaml",
+        model_digest="0",
+        bags=False,
+    )
+    lines = paper_comparison_lines(StudyResult(tmp_path, welds, len(welds)), settings)
+    assert "- `paper`, Tables 5–6 (4 rows): 3, 1 per draw; 3 with the medians" in lines
+    assert not any(line.startswith("- `fpj`") for line in lines)  # the paper's controller only
+    assert "| T6-v300-T340 | 15.20 | 7.50 (1/2) | 0.75 (0/2) |" in lines
+    user = CampaignRow("user", "pehd_6082", 2000.0, 450.0, 240.0, *([math.nan] * 4))
+    assert (
+        paper_comparison_lines(
+            StudyResult(tmp_path, [], 0), dataclasses_replace(settings, rows=(user,))
+        )
+        == []
+    )

@@ -38,7 +38,7 @@ import numpy as np
 import yaml
 
 from fpj_control.core.profiles import CONTROLLER_PROFILES
-from fpj_studies.campaign import CampaignRow, campaign_rows
+from fpj_studies.campaign import CampaignRow, campaign_rows, sigma_tf_within
 from fpj_studies.engine import EngineOptions, EngineRun, WeldEngine
 from fpj_studies.errors import StudiesError, StudyError
 from fpj_studies.uncertainty import UncertaintyModel, load_model
@@ -559,6 +559,7 @@ def summary_markdown(result: StudyResult, settings: StudySettings, model: Uncert
             + f" | {sum(int(w['clamps']) for w in welds)} "
             f"| {sum(int(w['watchdog_holds']) for w in welds)} | {aborts} |"
         )
+    lines += paper_comparison_lines(result, settings)
     lines += [
         "",
         "## Parameters",
@@ -571,6 +572,78 @@ def summary_markdown(result: StudyResult, settings: StudySettings, model: Uncert
         what = f"{p.distribution} ({args}){' × calibrated' if p.mode == 'factor' else ''}"
         lines.append(f"| {p.name} | {p.path or 'machine.faults'} | {what} | {p.source} |")
     return "\n".join(lines) + "\n"
+
+
+def paper_comparison_lines(result: StudyResult, settings: StudySettings) -> list[str]:
+    """σ_TF against the paper's measured value, per draw and per row (the paper's rows only).
+
+    For the paper profile: how many rows of Table 4 lie within ×1.5 of the paper's σ_TF and of
+    Tables 5–6 within ×2 (the campaign's factors) in each draw, and with each row's median over
+    the draws; per row and profile the paper's σ_TF, the median over the draws and the draws
+    within the factor. Empty when no row of the study is one of the paper's.
+    """
+    rows = {
+        row_label(r): r
+        for r in settings.rows
+        if r.table in ("4", "5", "6") and math.isfinite(r.paper_tool_temperature_std_c)
+    }
+    if not rows:
+        return []
+    groups = {k: v for k, v in _groups(result).items() if k[0] in rows}
+
+    def within(sigma: float, row: CampaignRow) -> bool:
+        return sigma_tf_within(float(sigma), row.paper_tool_temperature_std_c, row.table)
+
+    lines = [
+        "",
+        "## σ_TF against the paper's",
+        "",
+        "Rows of the paper's controller (profile `paper`) within the campaign's factor of the "
+        "paper's σ_TF (×1.5 on Table 4, ×2 on Tables 5–6), in each draw and with each row's "
+        "median over the draws:",
+        "",
+    ]
+    for profile in [p for p in settings.profiles if p == "paper"]:
+        for tables, label in ((("4",), "Table 4"), (("5", "6"), "Tables 5–6")):
+            names = [n for n, r in rows.items() if r.table in tables]
+            if not names:
+                continue
+            per_draw = [
+                sum(
+                    within(float(w["t_std_k"]), rows[n])
+                    for n in names
+                    for w in groups.get((n, profile), [])
+                    if w["draw"] == draw
+                )
+                for draw in range(settings.draws)
+            ]
+            medians = sum(
+                within(_stats([w["t_std_k"] for w in groups[(n, profile)]])[0], rows[n])
+                for n in names
+                if (n, profile) in groups
+            )
+            lines.append(
+                f"- `{profile}`, {label} ({len(names)} rows): "
+                f"{', '.join(str(c) for c in per_draw)} per draw; {medians} with the medians"
+            )
+    lines += [
+        "",
+        "| row | paper σ_TF K | "
+        + " | ".join(f"{p}: median σ_TF K (draws within)" for p in settings.profiles)
+        + " |",
+        "|" + "---|" * (2 + len(settings.profiles)),
+    ]
+    for name, row in rows.items():
+        cells = []
+        for profile in settings.profiles:
+            welds = groups.get((name, profile), [])
+            ok = sum(within(float(w["t_std_k"]), row) for w in welds)
+            median = _stats([w["t_std_k"] for w in welds])[0] if welds else math.nan
+            cells.append(f"{_fmt(median, 2)} ({ok}/{len(welds)})")
+        lines.append(
+            f"| {name} | {row.paper_tool_temperature_std_c:.2f} | " + " | ".join(cells) + " |"
+        )
+    return lines
 
 
 def write_summary(result: StudyResult, settings: StudySettings, model: UncertaintyModel) -> Path:
