@@ -39,7 +39,12 @@ from pathlib import Path
 import numpy as np
 
 from fpj_common.jobs import WeldJobSpec
-from fpj_recording.bag.analysis import WeldSeries, load_weld_series, weld_report
+from fpj_recording.bag.analysis import (
+    StationaryWindowConfig,
+    WeldSeries,
+    load_weld_series,
+    weld_report,
+)
 from fpj_recording.bag.reader import WeldBagReader
 from fpj_sim.core.plant import PlantParams
 from fpj_sim.core.plant_table import plant_params
@@ -216,10 +221,13 @@ def _run(
 
 
 def _early_peak_c(series: WeldSeries) -> float:
-    """The highest T_F between the feed start and 60 mm (the initial overshoot), degC."""
+    """The highest T_F from the feed start to the stationary window (60 mm), degC.
+
+    The run-in the KPIs leave out (section 6.1), where the initial overshoot lies.
+    """
     t = np.asarray(series.tool_temperature_t_s)
     x_mm = np.interp(t, np.asarray(series.axis_t_s), np.asarray(series.seam_position_mm))
-    early = (x_mm > 0.01) & (x_mm < 60.0)
+    early = (x_mm > 0.01) & (x_mm < StationaryWindowConfig().run_in_mm)
     return float(np.asarray(series.tool_temperature_c)[early].max()) if early.any() else np.nan
 
 
