@@ -135,6 +135,20 @@ def test_nonfinite_data_and_solver_failure_give_safe_move() -> None:
     assert res.first_move[0] == -0.5
 
 
+def test_finite_data_beyond_the_float_range_over_the_horizon_give_safe_move() -> None:
+    """A diverged state estimate (finite, 1e106) makes a QP no solver takes: the safe move."""
+    mpc = LtvMpc(_config(safe_input=0.25))
+    res = mpc.step(np.array([1e106, -1e108]), A, B, reference=[1.0])
+    assert res.fallback and "unusable QP" in res.reason
+    assert res.first_move[0] == 0.25
+    # an unstable model grows a sane state beyond any datum a solver takes over the horizon
+    res = mpc.step(np.array([1.0, 0.0]), 1e5 * np.eye(2), B, reference=[1.0])
+    assert res.fallback and "unusable QP" in res.reason
+    # and the next sane step solves again
+    res = mpc.step(np.array([0.0, 0.0]), A, B, reference=[1.0])
+    assert not res.fallback
+
+
 def test_scaling_does_not_change_the_solution() -> None:
     x0 = np.array([0.2, 0.1])
     plain = LtvMpc(_config()).step(x0, A, B, reference=[1.0])

@@ -102,6 +102,18 @@ def test_infeasible_qp_is_reported_not_solved() -> None:
     np.testing.assert_allclose(sol.x, [2.0, 2.0], atol=1e-12)
 
 
+def test_osqp_reports_data_it_rejects_as_failed_and_recovers() -> None:
+    """OSQP raises on a lower bound above its upper bound: a FAILED solve, not an exception."""
+    solver = _tight_osqp()
+    bad = solver.solve(H, G, ROWS, np.array([-INF, 1e106, 0.0]), UPPER)
+    assert bad.status is QpStatus.FAILED and not bad.status.solved
+    assert "osqp data rejected" in bad.status_text and bad.solver == "osqp"
+    assert np.all(np.isnan(bad.x))
+    good = solver.solve(H, G, ROWS, LOWER, UPPER)
+    assert good.status.solved
+    np.testing.assert_allclose(good.x, [0.2, 0.8], atol=1e-8)
+
+
 def test_iteration_limit_is_reported_not_solved() -> None:
     sol = DaqpSolver(iter_limit=1).solve(H, G, ROWS, LOWER, UPPER)
     assert sol.status is QpStatus.ITERATION_LIMIT and not sol.status.solved

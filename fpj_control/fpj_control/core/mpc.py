@@ -61,6 +61,32 @@ class _StepData(NamedTuple):
     r_k: FloatArray
 
 
+#: largest magnitude of a finite QP datum (scaled units, O(1) in a sane step); OSQP reads
+#: bounds beyond 1e30 as infinite, so data near it would silently change the problem
+MAX_QP_MAGNITUDE = 1e15
+
+
+def unusable_qp(condensed: CondensedQp) -> str:
+    """Why a condensed QP cannot go to a solver ("" when it can).
+
+    Not finite gradient, NaN bounds, a lower bound above its upper bound, or a finite datum
+    beyond :data:`MAX_QP_MAGNITUDE` (the prediction of an unstable model or state estimate
+    over the horizon).
+    """
+    gradient, lower, upper = condensed.gradient, condensed.lower, condensed.upper
+    if not np.all(np.isfinite(gradient)):
+        return "gradient not finite"
+    if np.any(np.isnan(lower)) or np.any(np.isnan(upper)):
+        return "bound not a number"
+    if np.any(lower > upper):
+        return "a lower bound above its upper bound"
+    for name, values in (("gradient", gradient), ("bounds", np.concatenate((lower, upper)))):
+        finite = values[np.isfinite(values)]
+        if finite.size and float(np.max(np.abs(finite))) > MAX_QP_MAGNITUDE:
+            return f"{name} beyond {MAX_QP_MAGNITUDE:.0e}"
+    return ""
+
+
 class LtvMpc:
     """Linear time-varying MPC: the QP is laid out once in ``__init__``; ``step`` solves one."""
 
@@ -298,6 +324,23 @@ class LtvMpc:
         lti = d.a.ndim == 2 and d.b.ndim == 2 and d.affine.ndim == 1
         same_model = self._same_model(d.a, d.b)
         condensed = self._condenser.condense(*scaled, lti=lti, same_model=same_model)
+        problem = unusable_qp(condensed)
+        if problem:
+            # finite data whose prediction leaves the float range (a state estimate or model
+            # far outside any process): no solver can take it, so the safe move
+            self._last_condensed = self._last_data = None
+            self._side = None
+            return self._fallback(
+                f"unusable QP ({problem}): safe move",
+                "not solved: unusable QP",
+                0,
+                x0=d.x0,
+                a=d.a_k,
+                b=d.b_k,
+                affine=d.w_k,
+                safe=d.safe,
+                solve_time_s=time.perf_counter() - t0,
+            )
         self._last_condensed, self._last_data = condensed, scaled
         solution, tried = self._solve(condensed)
         if not solution.status.solved:

@@ -115,6 +115,20 @@ class QpSolver(Protocol):
         ...
 
 
+def failed_solution(n: int, m: int, text: str, value: int, solver: str) -> QpSolution:
+    """A solve that produced nothing (``n`` variables, ``m`` rows): status FAILED, ``text``."""
+    return QpSolution(
+        x=np.full(n, np.nan),
+        multipliers=np.zeros(m),
+        side=np.zeros(m, np.int8),
+        status=QpStatus.FAILED,
+        status_text=text,
+        status_val=value,
+        iterations=0,
+        solver=solver,
+    )
+
+
 def side_from_multipliers(y: FloatArray, lower: FloatArray, upper: FloatArray) -> SideArray:
     """The active set of multipliers ``y`` (sign convention of :class:`QpSolution`)."""
     side = np.zeros(y.size, np.int8)
@@ -220,7 +234,9 @@ class DaqpSolver:
         sense = self._sense(warm, lower, upper)
         model, flag = self._model(hessian, gradient, rows, lower, upper, sense)
         if flag < 0:
-            return self._failed(hessian.shape[0], m, f"setup failed ({flag})", flag)
+            return failed_solution(
+                hessian.shape[0], m, f"daqp setup failed ({flag})", flag, "daqp"
+            )
         x, _, exitflag, info = model.solve()
         y = np.asarray(info["lam"], dtype=float)
         status = {
@@ -237,19 +253,6 @@ class DaqpSolver:
             status_text="solved" if status.solved else f"daqp {status.value}",
             status_val=int(exitflag),
             iterations=int(info["iterations"]),
-            solver="daqp",
-        )
-
-    @staticmethod
-    def _failed(n: int, m: int, text: str, value: int) -> QpSolution:
-        return QpSolution(
-            x=np.full(n, np.nan),
-            multipliers=np.zeros(m),
-            side=np.zeros(m, np.int8),
-            status=QpStatus.FAILED,
-            status_text=f"daqp {text}",
-            status_val=value,
-            iterations=0,
             solver="daqp",
         )
 
@@ -304,20 +307,28 @@ class OsqpSolver:
         a = sp.csc_matrix(rows)
         p.sort_indices()
         a.sort_indices()
-        if (
-            self._solver is None
-            or not self._same_pattern(self._p, p)
-            or not self._same_pattern(self._a, a)
-        ):
-            self._solver = osqp.OSQP(algebra="builtin")  # the default probes other algebras
-            self._solver.setup(p, gradient, a, lower, upper, **self._settings)
-        else:
-            values: dict[str, FloatArray] = {"q": gradient, "l": lower, "u": upper}
-            if self._p is None or not np.array_equal(self._p.data, p.data):
-                values["Px"] = p.data
-            if self._a is None or not np.array_equal(self._a.data, a.data):
-                values["Ax"] = a.data
-            self._solver.update(**values)
+        try:
+            if (
+                self._solver is None
+                or not self._same_pattern(self._p, p)
+                or not self._same_pattern(self._a, a)
+            ):
+                self._solver = osqp.OSQP(algebra="builtin")  # the default probes others
+                self._solver.setup(p, gradient, a, lower, upper, **self._settings)
+            else:
+                values: dict[str, FloatArray] = {"q": gradient, "l": lower, "u": upper}
+                if self._p is None or not np.array_equal(self._p.data, p.data):
+                    values["Px"] = p.data
+                if self._a is None or not np.array_equal(self._a.data, a.data):
+                    values["Ax"] = a.data
+                self._solver.update(**values)
+        except (osqp.OSQPException, ValueError) as exc:
+            # OSQP rejects data it cannot take (lower > upper, NaN) by raising: a failed
+            # solve, and the next QP sets up from scratch
+            self.reset()
+            return failed_solution(
+                p.shape[0], a.shape[0], f"osqp data rejected ({exc!r})", -1, "osqp"
+            )
         self._p, self._a = p, a
         res = self._solver.solve(raise_error=False)
         info = res.info
