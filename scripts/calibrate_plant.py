@@ -7,6 +7,7 @@ Usage (in the workspace, ``source scripts/env.sh``)::
     python scripts/calibrate_plant.py --friction-velocity-coeff 0.6 --friction-reference-rpm 150
     python scripts/calibrate_plant.py --disturbances DIR  # friction variation, tool run-out
     python scripts/calibrate_plant.py --disturbances DIR --friction-correlation-mm 5
+    python scripts/calibrate_plant.py --disturbances DIR --friction-temperature-scale-k 100
     python scripts/calibrate_plant.py --table3-weight 3 --rounds 3 --max-evaluations 60
         # Table 3 in the objective too, Table 2 as a band (docs/sim.md, Result)
     python scripts/calibrate_plant.py --derive            # derive the other rows again only
@@ -50,6 +51,7 @@ from fpj_studies.plant_calibration import (
     runout_factor,
     scale_friction_variation,
     set_friction_correlation,
+    set_friction_temperature_scale,
     summary,
     table2_steady_offsets,
     write_disturbances,
@@ -95,6 +97,15 @@ def main(argv: list[str] | None = None) -> int:
         metavar="MM",
         help="with --disturbances: set the correlation length of every combination's friction "
         "variation (one number, docs/sim.md) before the pass; default: the database's",
+    )
+    parser.add_argument(
+        "--friction-temperature-scale-k",
+        type=float_above(0.0, inclusive=True, unit="K"),
+        default=None,
+        metavar="K",
+        help="with --disturbances: set T_e, the zone temperature over which every "
+        "combination's friction variation grows by e (one number, docs/sim.md; 0 = none) "
+        "before the pass; default: the database's",
     )
     parser.add_argument(
         "--derive",
@@ -163,6 +174,13 @@ def main(argv: list[str] | None = None) -> int:
             write_disturbances(DISTURBANCE_PATH, current)
             print(
                 f"friction correlation {args.friction_correlation_mm:g} mm: wrote "
+                f"{DISTURBANCE_PATH}"
+            )
+        if args.friction_temperature_scale_k is not None:
+            current = set_friction_temperature_scale(current, args.friction_temperature_scale_k)
+            write_disturbances(DISTURBANCE_PATH, current)
+            print(
+                f"friction temperature scale {args.friction_temperature_scale_k:g} K: wrote "
                 f"{DISTURBANCE_PATH}"
             )
         factors, before = campaign_sigma_ratios(args.disturbances / "before")

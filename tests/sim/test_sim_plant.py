@@ -15,6 +15,7 @@ from fpj_sim.core.machine import MachineSim, Phase, TickOutput
 from fpj_sim.core.materials import TABLE2, get_preset
 from fpj_sim.core.plant import (
     DISTURBANCE_FIELDS,
+    MAX_FRICTION_AMPLITUDE,
     SeamDisturbance,
     SeamProfile,
     ThermalNetwork,
@@ -158,7 +159,7 @@ def test_the_advection_variation_is_drawn_after_the_others() -> None:
     a = SeamDisturbance(base, np.random.default_rng(3))
     b = SeamDisturbance(with_adv, np.random.default_rng(3))
     for p in x:
-        assert a.friction_factor(p) == b.friction_factor(p)
+        assert a.friction_factor(p, 240.0) == b.friction_factor(p, 240.0)
         assert a.contact_factor(p) == b.contact_factor(p)
         assert a.height_mm(p) == b.height_mm(p)
         assert a.advection_factor(p) == 1.0
@@ -185,9 +186,59 @@ def test_the_disturbance_depends_on_the_seam_position_and_seed_only() -> None:
     b = SeamDisturbance(params, np.random.default_rng(3))
     c = SeamDisturbance(params, np.random.default_rng(4))
     x = np.linspace(0.0, 200.0, 41)
-    fa = [a.friction_factor(p) for p in x]
-    assert fa == [b.friction_factor(p) for p in x]
-    assert fa != [c.friction_factor(p) for p in x]
+    fa = [a.friction_factor(p, 240.0) for p in x]
+    assert fa == [b.friction_factor(p, 240.0) for p in x]
+    assert fa != [c.friction_factor(p, 240.0) for p in x]
+
+
+def test_the_friction_variation_grows_with_the_zone_temperature_by_its_scale() -> None:
+    """a(T_z) = a·exp((T_z − T_ref)/T_e); T_e = 0: the same at every temperature."""
+    flat = replace(PEHD, friction_variation=0.1, friction_temperature_scale_k=0.0)
+    hot = replace(flat, friction_temperature_scale_k=50.0, friction_reference_temperature_c=240.0)
+    a = SeamDisturbance(flat, np.random.default_rng(3))
+    b = SeamDisturbance(hot, np.random.default_rng(3))
+    assert a.friction_amplitude(150.0) == a.friction_amplitude(340.0) == 0.1
+    assert b.friction_amplitude(240.0) == pytest.approx(0.1)
+    assert b.friction_amplitude(290.0) == pytest.approx(0.1 * math.e)
+    assert b.friction_amplitude(190.0) == pytest.approx(0.1 / math.e)
+    # the growth saturates (a runaway would feed on its own heat), even far beyond any weld
+    assert b.friction_amplitude(240.0 + 50.0 * math.log(5.0) + 1.0) == MAX_FRICTION_AMPLITUDE
+    assert b.friction_amplitude(1e6) == MAX_FRICTION_AMPLITUDE
+    for p in np.linspace(0.0, 200.0, 41):
+        # the same realisation ξ(x), scaled by the amplitude at the zone's temperature
+        assert b.friction_factor(p, 240.0) == a.friction_factor(p, 240.0)
+        xi = (a.friction_factor(p, 240.0) - 1.0) / 0.1
+        assert b.friction_factor(p, 265.0) == pytest.approx(
+            max(1.0 + 0.1 * math.exp(0.5) * xi, 0.2)
+        )
+
+
+def test_the_machine_scales_the_friction_variation_at_its_zone_temperature() -> None:
+    """A weld with T_e shows the variation its hot zone gives, not the reference's."""
+    base = replace(
+        PEHD,
+        friction_variation=0.1,
+        friction_temperature_scale_k=0.0,
+        friction_reference_temperature_c=240.0,
+    )
+    flat = [o.tool_temperature_c for o in _weld(MachineConfig(plant_params=base), speed_rpm=400.0)]
+    scaled = replace(base, friction_temperature_scale_k=40.0)
+    temps = [
+        o.tool_temperature_c for o in _weld(MachineConfig(plant_params=scaled), speed_rpm=400.0)
+    ]
+    quiet = replace(base, friction_variation=0.0)
+    none = np.array(
+        [o.tool_temperature_c for o in _weld(MachineConfig(plant_params=quiet), speed_rpm=400.0)]
+    )
+    # at 400 1/min and 600 mm/min T_F stays 35-90 K below 240 degC in the weld's second half:
+    # the variation the friction makes of T_F (against the same seed without it) is smaller,
+    # e^(-35/40) = 0.42 at the hottest; measured 0.51 (the zone runs hotter than T_F)
+    late = slice(len(flat) // 2, None)
+    assert max(none[late]) < 215.0
+    spread_flat = np.std(np.array(flat)[late] - none[late])
+    spread_scaled = np.std(np.array(temps)[late] - none[late])
+    assert spread_flat > 1.0
+    assert 0.25 < spread_scaled / spread_flat < 0.6
 
 
 def test_machine_deterministic_for_a_seed_with_disturbances() -> None:
@@ -244,6 +295,10 @@ def test_invalid_process_disturbances_are_rejected() -> None:
         replace(good, friction_variation=-0.1)
     with pytest.raises(db.MaterialError):
         replace(good, friction_correlation_mm=0.0)
+    with pytest.raises(db.MaterialError, match="friction_temperature_scale_k"):
+        replace(good, friction_temperature_scale_k=-1.0)
+    with pytest.raises(db.MaterialError, match="friction_reference_temperature_c"):
+        replace(good, friction_reference_temperature_c=float("nan"))
     with pytest.raises(db.MaterialError):
         db.ProcessDisturbances.calibrated("steel_on_wood")
 

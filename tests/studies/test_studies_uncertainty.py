@@ -68,6 +68,23 @@ def test_the_seeds_only_model_leaves_the_calibrated_plant_as_it_is() -> None:
     assert model.apply({}, machine, preset, seed=5) == (machine, preset)
 
 
+def test_the_friction_growth_model_makes_the_friction_variation_grow_with_temperature() -> None:
+    from fpj_sim.core.plant import SeamDisturbance
+    from fpj_sim.core.plant_table import plant_params
+
+    model = load_model(default_model_path().with_name("friction_growth.yaml"))
+    assert tuple(model.names) == ("friction_temperature_scale",)
+    machine, _ = model.apply(model.sample(2), MachineConfig(), get_preset("ppscf_2024"), seed=2)
+    calibrated = plant_params("ppscf_2024")
+    assert calibrated.friction_temperature_scale_k == 0.0  # the committed plant: no growth
+    params = machine.plant_params
+    assert params is not None and params.friction_temperature_scale_k == 150.0
+    assert params.friction_variation == calibrated.friction_variation
+    seam = SeamDisturbance(params, np.random.default_rng(0))
+    assert seam.friction_amplitude(240.0) == calibrated.friction_variation
+    assert seam.friction_amplitude(340.0) > 1.9 * calibrated.friction_variation
+
+
 def test_uncertainty_takes_a_file_or_an_installed_models_name(tmp_path: Path) -> None:
     from fpj_studies.uncertainty import resolve_model_path
 
@@ -360,7 +377,8 @@ def test_engine_domains(tmp_path: Path) -> None:
         (["--monte-carlo", "2", "--uncertainty", "/nonexistent.yaml"], "cannot read"),
         (
             ["--monte-carlo", "2", "--uncertainty", "seed_only"],
-            "'seed_only' is no file and no installed model (installed: seeds_only, uncertainty)",
+            "'seed_only' is no file and no installed model "
+            "(installed: friction_growth, seeds_only, uncertainty)",
         ),
         (["--monte-carlo", "2", "--tables", "7"], "unknown table"),
     ],

@@ -35,6 +35,7 @@ from fpj_studies.plant_calibration import (
     runout_factor,
     scale_friction_variation,
     set_friction_correlation,
+    set_friction_temperature_scale,
     steady_temperature_c,
     surrogate_reference_nrmse,
     surrogate_tip_c,
@@ -167,6 +168,20 @@ def test_one_friction_correlation_length_is_written_for_every_combination(
         assert written[m] == {**d.amplitudes(), "friction_correlation_mm": 7.5}
     with pytest.raises(MaterialError, match="friction_correlation_mm"):
         set_friction_correlation(current, 0.0)
+
+
+def test_one_friction_temperature_scale_is_written_for_every_combination(
+    tmp_path: Path,
+) -> None:
+    target = tmp_path / "process_disturbances.py"
+    target.write_text(Path(process_disturbances.__file__).read_text(encoding="utf-8"))
+    current = {m: get_combination(m).process_disturbances for m in PLANT_TABLE}
+    write_disturbances(target, set_friction_temperature_scale(current, 80.0))
+    written = runpy.run_path(str(target))["PROCESS_DISTURBANCES"]
+    for m, d in current.items():
+        assert written[m] == {**d.amplitudes(), "friction_temperature_scale_k": 80.0}
+    with pytest.raises(MaterialError, match="friction_temperature_scale_k"):
+        set_friction_temperature_scale(current, -5.0)
 
 
 def test_thermal_calibration_rewrites_only_the_thermal_rows(tmp_path: Path) -> None:

@@ -632,7 +632,7 @@ class MachineSim:
             friction = (
                 friction
                 * friction_velocity_factor(self._plant_params, speeds[:-1])
-                * self._disturbance.friction_factor(x)
+                * self._disturbance.friction_factor(x, self.zone_temperature_c)
             )
             contact_factor = self._disturbance.contact_factor(x)
             advection_factor = self._disturbance.advection_factor(x)

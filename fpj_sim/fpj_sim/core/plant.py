@@ -38,6 +38,8 @@ from fpj_sim.errors import ConfigError
 RPM_TO_RAD_S = 2.0 * math.pi / 60.0
 #: radius of the friction law's sliding velocity, r_eff = 2R/3 of the 25 mm tool face, m
 FRICTION_RADIUS_M = (2.0 / 3.0) * 12.5e-3
+#: the largest 1-sigma friction variation the temperature growth of the variation reaches
+MAX_FRICTION_AMPLITUDE = 0.5
 #: the fields of :class:`PlantParams` that come from the material database's
 #: :class:`~fpj_common.materials.ProcessDisturbances` (same names)
 DISTURBANCE_FIELDS = (
@@ -49,6 +51,8 @@ DISTURBANCE_FIELDS = (
     "thickness_correlation_mm",
     "advection_variation",
     "advection_correlation_mm",
+    "friction_temperature_scale_k",
+    "friction_reference_temperature_c",
 )
 
 
@@ -91,6 +95,11 @@ class PlantParams:
         friction_variation: relative 1-sigma variation of the friction coefficient (surface
             state, oxide, contamination of the sheet).
         friction_correlation_mm: correlation length of that variation, mm.
+        friction_temperature_scale_k: T_e, the temperature over which that variation grows by
+            a factor e (``exp((T_z - T_ref) / T_e)``, the tolerances acting more strongly on a
+            hotter, softer sheet over a more fluid melt), K; 0 = the same at every temperature.
+        friction_reference_temperature_c: T_ref, the zone temperature at which the friction
+            variation is ``friction_variation``, degC.
         contact_variation: relative 1-sigma variation of the zone loss G_b and the stiffness
             (sheet-thickness and clamping tolerance: contact to the backing plate).
         contact_correlation_mm: correlation length of that variation, mm.
@@ -118,6 +127,8 @@ class PlantParams:
     friction_reference_speed_rpm: float = 150.0
     friction_variation: float = 0.0
     friction_correlation_mm: float = 20.0
+    friction_temperature_scale_k: float = 0.0
+    friction_reference_temperature_c: float = 240.0
     contact_variation: float = 0.0
     contact_correlation_mm: float = 20.0
     thickness_variation_mm: float = 0.0
@@ -359,9 +370,28 @@ class SeamDisturbance:
         # drawn last: the friction, contact and height realisations of a seed stay as they were
         self._advection = SeamProfile(rng, params.advection_correlation_mm)
 
-    def friction_factor(self, position_mm: float) -> float:
-        """Multiplier of the friction coefficient at ``position_mm`` (> 0)."""
-        return max(1.0 + self.params.friction_variation * self._friction(position_mm), 0.2)
+    def friction_amplitude(self, zone_temperature_c: float) -> float:
+        """Relative 1-sigma friction variation at a zone temperature (the plant's own state).
+
+        ``a·exp((T_z − T_ref)/T_e)``, saturating at :data:`MAX_FRICTION_AMPLITUDE` (or at
+        ``a`` if that is larger): a friction coefficient that varied by more along one seam
+        would be another contact, and an unbounded growth would feed on its own heat.
+        """
+        p = self.params
+        if p.friction_temperature_scale_k <= 0.0:
+            return p.friction_variation
+        excess_k = zone_temperature_c - p.friction_reference_temperature_c
+        growth = math.exp(min(excess_k / p.friction_temperature_scale_k, 50.0))
+        ceiling = max(MAX_FRICTION_AMPLITUDE, p.friction_variation)
+        return min(p.friction_variation * growth, ceiling)
+
+    def friction_factor(self, position_mm: float, zone_temperature_c: float) -> float:
+        """Multiplier of the friction coefficient at ``position_mm`` and ``zone_temperature_c``.
+
+        ``1 + a(T_z)·ξ(x)`` with ``a(T_z)`` from :meth:`friction_amplitude`, kept > 0.2.
+        """
+        amplitude = self.friction_amplitude(zone_temperature_c)
+        return max(1.0 + amplitude * self._friction(position_mm), 0.2)
 
     def contact_factor(self, position_mm: float) -> float:
         """Multiplier of the zone loss G_b at ``position_mm`` (> 0)."""

@@ -242,7 +242,9 @@ DISTURBANCE_SOURCE = (
     "(--friction-correlation-mm, docs/sim.md); the other correlation lengths 20 mm, a little "
     "less than the tool diameter (25 mm, section 3.2); contact, thickness and advection "
     "variation: off (0), the tool's run-out alone gives sigma_Fa of the paper's size "
-    "(docs/campaign.md)"
+    "(docs/campaign.md); friction_temperature_scale_k 0 (the variation does not grow with the "
+    "zone temperature: with 150 K the paper profile met Tables 5-6, but T_F passed PPS-CF's "
+    "limit at the top of its set-point range, docs/sim.md 'How T_e was measured')"
 )
 
 
@@ -260,6 +262,12 @@ class ProcessDisturbances:
         friction_variation: relative 1-sigma variation of the friction coefficient (surface
             state, oxide, contamination of the sheet).
         friction_correlation_mm: its correlation length, mm.
+        friction_temperature_scale_k: T_e, the zone temperature over which the friction
+            variation grows by a factor e, ``a(T_z) = friction_variation·exp((T_z − T_ref) /
+            T_e)`` (the same tolerances act more strongly on a hotter, softer sheet over a more
+            fluid melt), K; 0 = the same amplitude at every temperature.
+        friction_reference_temperature_c: T_ref, the zone temperature at which the amplitude
+            is ``friction_variation``, degC (240: Fig. 7's operating point).
         contact_variation: relative 1-sigma variation of the contact to the backing plate
             (sheet-thickness and clamping tolerance), seen by the zone's loss.
         contact_correlation_mm: its correlation length, mm.
@@ -281,6 +289,8 @@ class ProcessDisturbances:
     thickness_correlation_mm: float
     advection_variation: float = 0.0
     advection_correlation_mm: float = 20.0
+    friction_temperature_scale_k: float = 0.0
+    friction_reference_temperature_c: float = 240.0
     source: str = DISTURBANCE_SOURCE
 
     def __post_init__(self) -> None:
@@ -290,6 +300,7 @@ class ProcessDisturbances:
             "contact_variation",
             "thickness_variation_mm",
             "advection_variation",
+            "friction_temperature_scale_k",
         ):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0.0):
@@ -305,6 +316,13 @@ class ProcessDisturbances:
             if not (math.isfinite(value) and value > 0.0):
                 msg = f"process disturbance {name} must be finite and > 0 mm, got {value!r}"
                 raise MaterialError(msg)
+        reference = self.friction_reference_temperature_c
+        if not (math.isfinite(reference) and AMBIENT_C < reference < 700.0):
+            msg = (
+                "process disturbance friction_reference_temperature_c must be in "
+                f"({AMBIENT_C:g}, 700) degC, got {reference!r}"
+            )
+            raise MaterialError(msg)
 
     @classmethod
     def calibrated(cls, combination: str) -> ProcessDisturbances:

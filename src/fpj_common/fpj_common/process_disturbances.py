@@ -18,6 +18,8 @@ PROCESS_DISTURBANCES: dict[str, dict[str, float]] = {
         "thickness_correlation_mm": 20.0,
         "advection_variation": 0.0,
         "advection_correlation_mm": 20.0,
+        "friction_temperature_scale_k": 0.0,
+        "friction_reference_temperature_c": 240.0,
     },
     "pa6gf30_6082": {
         "friction_variation": 0.19218387366154815,
@@ -28,6 +30,8 @@ PROCESS_DISTURBANCES: dict[str, dict[str, float]] = {
         "thickness_correlation_mm": 20.0,
         "advection_variation": 0.0,
         "advection_correlation_mm": 20.0,
+        "friction_temperature_scale_k": 0.0,
+        "friction_reference_temperature_c": 240.0,
     },
     "ppscf_2024": {
         "friction_variation": 0.25,
@@ -38,5 +42,7 @@ PROCESS_DISTURBANCES: dict[str, dict[str, float]] = {
         "thickness_correlation_mm": 20.0,
         "advection_variation": 0.0,
         "advection_correlation_mm": 20.0,
+        "friction_temperature_scale_k": 0.0,
+        "friction_reference_temperature_c": 240.0,
     },
 }

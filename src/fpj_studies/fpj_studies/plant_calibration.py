@@ -693,6 +693,17 @@ def set_friction_correlation(
     return {m: replace(d, friction_correlation_mm=correlation_mm) for m, d in table.items()}
 
 
+def set_friction_temperature_scale(
+    table: dict[str, ProcessDisturbances], scale_k: float
+) -> dict[str, ProcessDisturbances]:
+    """The database sets with one temperature scale T_e of the friction variation, K.
+
+    One number for every combination, chosen by a scan against Table 4's rise of sigma_TF
+    with the set-point (docs/sim.md, "How T_e was chosen"); 0 = no temperature dependence.
+    """
+    return {m: replace(d, friction_temperature_scale_k=scale_k) for m, d in table.items()}
+
+
 def scale_friction_variation(
     table: dict[str, ProcessDisturbances], factors: dict[str, float]
 ) -> dict[str, ProcessDisturbances]:
