@@ -169,20 +169,18 @@ def main(argv: list[str] | None = None) -> int:
         for stage in ("before", "after"):
             (args.disturbances / stage).mkdir(parents=True, exist_ok=True)
         current = {m: get_combination(m).process_disturbances for m in rows}
-        if args.friction_correlation_mm is not None:
-            current = set_friction_correlation(current, args.friction_correlation_mm)
-            write_disturbances(DISTURBANCE_PATH, current)
-            print(
-                f"friction correlation {args.friction_correlation_mm:g} mm: wrote "
-                f"{DISTURBANCE_PATH}"
-            )
-        if args.friction_temperature_scale_k is not None:
-            current = set_friction_temperature_scale(current, args.friction_temperature_scale_k)
-            write_disturbances(DISTURBANCE_PATH, current)
-            print(
-                f"friction temperature scale {args.friction_temperature_scale_k:g} K: wrote "
-                f"{DISTURBANCE_PATH}"
-            )
+        for value, setter, what in (
+            (args.friction_correlation_mm, set_friction_correlation, "correlation {:g} mm"),
+            (
+                args.friction_temperature_scale_k,
+                set_friction_temperature_scale,
+                "temperature scale {:g} K",
+            ),
+        ):
+            if value is not None:  # one number for every combination, before the pass
+                current = setter(current, value)
+                write_disturbances(DISTURBANCE_PATH, current)
+                print(f"friction {what.format(value)}: wrote {DISTURBANCE_PATH}")
         factors, before = campaign_sigma_ratios(args.disturbances / "before")
         print("paper / simulated sigma_TF (geometric mean per material):", factors)
         if chosen is not None:

@@ -9,6 +9,7 @@ reachable within the temperature MPC's 150–1200 1/min. The ROS-graph version o
 from __future__ import annotations
 
 import runpy
+from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
 
@@ -156,32 +157,26 @@ def test_disturbance_calibration_rewrites_the_material_database_module(tmp_path:
     assert written == {m: d.amplitudes() for m, d in scaled.items()}
 
 
-def test_one_friction_correlation_length_is_written_for_every_combination(
-    tmp_path: Path,
+@pytest.mark.parametrize(
+    ("setter", "field", "value", "bad"),
+    [
+        (set_friction_correlation, "friction_correlation_mm", 7.5, 0.0),
+        (set_friction_temperature_scale, "friction_temperature_scale_k", 80.0, -5.0),
+    ],
+)
+def test_one_friction_setting_is_written_for_every_combination(
+    tmp_path: Path, setter: Callable[..., object], field: str, value: float, bad: float
 ) -> None:
+    """The correlation length and the temperature scale are one number for all combinations."""
     target = tmp_path / "process_disturbances.py"
     target.write_text(Path(process_disturbances.__file__).read_text(encoding="utf-8"))
     current = {m: get_combination(m).process_disturbances for m in PLANT_TABLE}
-    write_disturbances(target, set_friction_correlation(current, 7.5))
+    write_disturbances(target, setter(current, value))
     written = runpy.run_path(str(target))["PROCESS_DISTURBANCES"]
     for m, d in current.items():
-        assert written[m] == {**d.amplitudes(), "friction_correlation_mm": 7.5}
-    with pytest.raises(MaterialError, match="friction_correlation_mm"):
-        set_friction_correlation(current, 0.0)
-
-
-def test_one_friction_temperature_scale_is_written_for_every_combination(
-    tmp_path: Path,
-) -> None:
-    target = tmp_path / "process_disturbances.py"
-    target.write_text(Path(process_disturbances.__file__).read_text(encoding="utf-8"))
-    current = {m: get_combination(m).process_disturbances for m in PLANT_TABLE}
-    write_disturbances(target, set_friction_temperature_scale(current, 80.0))
-    written = runpy.run_path(str(target))["PROCESS_DISTURBANCES"]
-    for m, d in current.items():
-        assert written[m] == {**d.amplitudes(), "friction_temperature_scale_k": 80.0}
-    with pytest.raises(MaterialError, match="friction_temperature_scale_k"):
-        set_friction_temperature_scale(current, -5.0)
+        assert written[m] == {**d.amplitudes(), field: value}
+    with pytest.raises(MaterialError, match=field):
+        setter(current, bad)
 
 
 def test_thermal_calibration_rewrites_only_the_thermal_rows(tmp_path: Path) -> None:
