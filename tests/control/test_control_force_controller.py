@@ -163,6 +163,21 @@ def _steady_inputs(t: float, *, force: float = 2000.0, temperature: float = 240.
     }
 
 
+def test_a_tms_sample_no_thermocouple_can_read_does_not_schedule_the_force_gain() -> None:
+    """K(T) from a corrupted TMS frame (1e6 degC) would stiffen nothing: it is dropped."""
+    clean, glitched = ForceController(CFG), ForceController(CFG)
+    t = STEP_S
+    for _ in range(10):
+        a = clean.make_step(t, **_steady_inputs(t), setpoint_n=2100.0)
+        inputs = _steady_inputs(t)
+        values = inputs["temperature"].values.copy()
+        values[len(values) // 2] = 1e6
+        inputs["temperature"] = SampleBlock.of(t - STEP_S, 1.0 / 220.0, values)
+        b = glitched.make_step(t, **inputs, setpoint_n=2100.0)
+        assert b.depth_mm == a.depth_mm and not b.fallback
+        t += STEP_S
+
+
 def test_fallbacks_hold_the_depth_and_resume() -> None:
     controller = ForceController(CFG)
     t = STEP_S

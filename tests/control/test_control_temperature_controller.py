@@ -92,6 +92,28 @@ def _step(ctl: TemperatureController, t: float, **kw: object):
     return ctl.make_step(t, **args)
 
 
+def test_a_tms_sample_no_thermocouple_can_read_is_dropped_like_nan() -> None:
+    """A corrupted TMS frame (1e6 degC) among good samples leaves the step as it was."""
+    clean, glitched = TemperatureController(), TemperatureController()
+    for t in np.arange(1.0, 3.0, 0.1):
+        a, b = _step(clean, float(t)), _step(glitched, float(t))
+    t = 3.0
+    values = np.full(6, 200.0)
+    a = _step(clean, t, temperature=SampleBlock.of(t - 0.05, 0.01, values))
+    values[2], values[4] = 1e6, -3000.0
+    b = _step(glitched, t, temperature=SampleBlock.of(t - 0.05, 0.01, values))
+    assert glitched.rejected_temperature_samples == 2 and clean.rejected_temperature_samples == 0
+    assert b.acceleration_rpm_s == a.acceleration_rpm_s and not b.fallback
+    assert b.estimated_temperature_c == pytest.approx(a.estimated_temperature_c, abs=1e-9)
+    # only glitches for longer than the stale limit: the temperature is stale, the safe move
+    only_bad = None
+    for k in range(1, 12):
+        tk = t + 0.1 * k
+        only_bad = _step(glitched, tk, temperature=SampleBlock.of(tk - 0.05, 0.01, [1e6] * 6))
+    assert only_bad is not None and only_bad.fallback and only_bad.acceleration_rpm_s == 0.0
+    assert "temperature stale" in only_bad.reason
+
+
 def test_bumpless_start_and_nan_stale_fallbacks() -> None:
     ctl = TemperatureController()
     first = _step(ctl, 1.0)

@@ -77,6 +77,21 @@ def test_nan_and_gaps_hold_and_flag_then_recover(pass_model: ToolPassModel) -> N
     assert states[-1].valid and states[-1].flag == ""
 
 
+def test_a_corrupted_tms_sample_is_dropped_not_taken_as_t_f(pass_model: ToolPassModel) -> None:
+    """A sample no thermocouple can read (1e6 degC) counts as invalid; T_J does not move."""
+    clean, glitched = ToolPassEstimator(pass_model), ToolPassEstimator(pass_model)
+    for est in (clean, glitched):
+        est.update(0.0, 0.0, 450.0)
+    states_clean, _ = drive(clean, 4.5, lambda t: 450.0, lambda t: 240.0)
+    glitched.add_samples(0.5, PERIOD, [1e6, -1e4, 240.0])
+    states_glitched, _ = drive(glitched, 4.5, lambda t: 450.0, lambda t: 240.0)
+    assert glitched.samples_invalid == clean.samples_invalid + 2
+    assert states_glitched[-1].valid
+    assert states_glitched[-1].joining_temperature_c == pytest.approx(
+        states_clean[-1].joining_temperature_c, abs=1e-6
+    )
+
+
 def test_feed_rate_change_adapts_the_pass_time(pass_model: ToolPassModel) -> None:
     est = ToolPassEstimator(pass_model)
     est.update(0.0, 0.0, 750.0)

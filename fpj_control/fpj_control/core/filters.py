@@ -23,6 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from fpj_common.signals import plausible_temperature
 from fpj_control.core.reasons import Reason, ReasonCode, Signal
 from fpj_control.errors import ControllerConfigError
 
@@ -154,6 +155,36 @@ class SampleBuffer:
         dt = t - t_mean
         slope = float(np.dot(dt, v - v_mean) / np.dot(dt, dt))
         return v_mean - slope * t_mean
+
+
+class TemperatureBuffer(SampleBuffer):
+    """A :class:`SampleBuffer` of T_F that drops samples no thermocouple can have read.
+
+    A finite sample outside ``fpj_common.signals.THERMOCOUPLE_RANGE_C`` (a corrupted TMS
+    frame) is stored as NaN, an invalid sample like any other, and counted in
+    :attr:`rejected`; the recorder keeps it as it came.
+    """
+
+    def __init__(self, history_s: float) -> None:
+        """Create an empty buffer (see :class:`SampleBuffer`)."""
+        super().__init__(history_s)
+        #: finite samples dropped as implausible since the buffer was made
+        self.rejected = 0
+
+    def add(self, blocks: SampleBlock | Iterable[SampleBlock]) -> None:
+        """Append blocks, implausible samples as NaN."""
+        items = [blocks] if isinstance(blocks, SampleBlock) else list(blocks)
+        checked = []
+        for block in items:
+            ok = plausible_temperature(block.values)
+            bad = int(np.count_nonzero(~ok & np.isfinite(block.values)))
+            if bad:
+                self.rejected += bad
+                block = SampleBlock(
+                    block.t_first_s, block.period_s, np.where(ok, block.values, math.nan)
+                )
+            checked.append(block)
+        super().add(checked)
 
 
 def frozen_problems(

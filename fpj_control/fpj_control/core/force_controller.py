@@ -40,7 +40,7 @@ from fpj_control.core.checks import (
     require_type,
 )
 from fpj_control.core.controller_common import ControllerStepResult, LastValueCache, data_problems
-from fpj_control.core.filters import SampleBlock, SampleBuffer, frozen_problems
+from fpj_control.core.filters import SampleBlock, SampleBuffer, TemperatureBuffer, frozen_problems
 from fpj_control.core.force_model import (
     DiscreteForceModel,
     ForceModelParams,
@@ -424,7 +424,7 @@ class ForceController:
             max_window_s=cfg.force_window_max_s,
             mode=cfg.runout_filter,
         )
-        self._temperature = SampleBuffer(max(1.0, 4.0 * cfg.temperature_stale_after_s))
+        self._temperature = TemperatureBuffer(max(1.0, 4.0 * cfg.temperature_stale_after_s))
         self._trend: deque[tuple[float, float]] = deque()
         self._kf: KalmanFilter | None = None
         # the KF's constant matrices: [z_1, z_2, u[k-1..k-d], d_F]; y = z_1 + z_2 + d_F

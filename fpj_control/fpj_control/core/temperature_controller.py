@@ -39,6 +39,7 @@ from fpj_control.core.controller_common import ControllerStepResult, LastValueCa
 from fpj_control.core.filters import (
     SampleBlock,
     SampleBuffer,
+    TemperatureBuffer,
     frozen_problems,
     revolution_window_s,
 )
@@ -402,7 +403,7 @@ class TemperatureController:
         self._n_delay, _ = delay_steps(cfg.prediction_model.dead_time_s, cfg.step_s)
         self._n_x = n_states(cfg.prediction_model, self._n_delay)
         self._slow = cfg.prediction_model.has_slow_mode
-        self._temperature = SampleBuffer(max(1.0, 4 * cfg.stale_after_s))
+        self._temperature = TemperatureBuffer(max(1.0, 4 * cfg.stale_after_s))
         self._torque = SampleBuffer(max(cfg.max_torque_window_s, 4 * cfg.stale_after_s))
         self._kf: KalmanFilter | None = None
         self._last_model: DiscreteTemperatureModel | None = None
@@ -411,6 +412,11 @@ class TemperatureController:
         self._last_u = 0.0
         self._last_torque = math.nan
         self._approached = False
+
+    @property
+    def rejected_temperature_samples(self) -> int:
+        """Finite T_F samples dropped as implausible (:class:`TemperatureBuffer`) so far."""
+        return self._temperature.rejected
 
     @property
     def mpc(self) -> LtvMpc:

@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from fpj_common.signals import plausible_temperature
 from fpj_thermal.core.fdm import STAGE_FRACTIONS
 from fpj_thermal.core.tool_pass import (
     TOOL_DIAMETER_MM,
@@ -156,13 +157,16 @@ class ToolPassEstimator:
         self.columns_dropped = 0
 
     def add_samples(self, first_time_s: float, period_s: float, values_c: ArrayLike) -> None:
-        """Add a block of T_F samples; non-finite ones are counted and ignored."""
+        """Add a block of T_F samples; non-finite or implausible ones are counted and ignored.
+
+        Implausible: outside what the thermocouple can read (``plausible_temperature``).
+        """
         vals = np.asarray(values_c, dtype=float).ravel()
         if not (math.isfinite(first_time_s) and math.isfinite(period_s) and period_s > 0.0):
             msg = f"sample block needs finite time and period > 0, got {first_time_s}, {period_s}"
             raise EstimatorError(msg)
         times = first_time_s + period_s * np.arange(vals.size)
-        ok = np.isfinite(vals)
+        ok = plausible_temperature(vals)
         self.samples_invalid += int(vals.size - ok.sum())
         if not ok.any():
             return

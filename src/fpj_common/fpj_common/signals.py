@@ -12,6 +12,23 @@ from numpy.typing import ArrayLike, NDArray
 
 FloatArray = NDArray[np.float64]
 
+#: what the in-tool type K thermocouple can read (IEC 60584-1: −200 … 1372 degC), degC; a T_F
+#: sample outside it (a corrupted TMS frame) is a transmission fault, not a temperature
+THERMOCOUPLE_RANGE_C = (-200.0, 1372.0)
+
+
+def plausible_temperature(values_c: ArrayLike) -> NDArray[np.bool_]:
+    """Which T_F samples are temperatures: finite and within :data:`THERMOCOUPLE_RANGE_C`.
+
+    The controllers and the T_J estimator drop the others, as they drop NaN samples (the
+    recorder keeps every sample as it came).
+    """
+    v = np.asarray(values_c, dtype=float)
+    low, high = THERMOCOUPLE_RANGE_C
+    with np.errstate(invalid="ignore"):
+        ok: NDArray[np.bool_] = np.isfinite(v) & (v >= low) & (v <= high)
+    return ok
+
 
 def revolution_average(
     t_s: ArrayLike, values: ArrayLike, speed_rpm: ArrayLike, *, trailing: bool = False

@@ -20,6 +20,7 @@ import numpy as np
 
 from fpj_common import topics
 from fpj_common.phases import WeldPhase, phase_name
+from fpj_common.signals import plausible_temperature
 from fpj_common.signals import revolution_average as one_revolution_average
 
 from .errors import BagConfigError, EmptyWindowError, MissingTopicError, UnknownTypeError
@@ -523,7 +524,11 @@ def weld_report(series: WeldSeries, config: StationaryWindowConfig | None = None
     window = stationary_window(series, config)
     t_mask = _in_window(series.tool_temperature_t_s, window)
     f_mask = _in_window(series.axial_force_t_s, window)
-    t_values = series.tool_temperature_c[t_mask]
+    # a T_F sample no thermocouple can read (a corrupted TMS frame) is no temperature: the
+    # KPIs leave it out as the controllers do (the series keeps it as recorded)
+    tool_c = series.tool_temperature_c
+    tool_c = np.where(plausible_temperature(tool_c), tool_c, np.nan)
+    t_values = tool_c[t_mask]
     t_stats = SampleStats.of(t_values)
     f_stats = SampleStats.of(series.axial_force_n[f_mask])
     if t_stats.count == 0 or f_stats.count == 0:
@@ -569,9 +574,7 @@ def weld_report(series: WeldSeries, config: StationaryWindowConfig | None = None
             series.job, "target_joining_temperature_c", np.array([])
         ),
         target_melt_depth_mm=_job_number(series.job, "target_melt_depth_mm", np.array([])),
-        tool_temperature_max_c=float(np.nanmax(series.tool_temperature_c))
-        if np.isfinite(series.tool_temperature_c).any()
-        else math.nan,
+        tool_temperature_max_c=float(np.nanmax(tool_c)) if np.isfinite(tool_c).any() else math.nan,
         target_unreachable=bool(series.thermal_target_unreachable.any()),
         notes="; ".join(series.thermal_flags),
         profile={name: c.profile for name, c in sorted(series.controllers.items())},

@@ -114,6 +114,22 @@ def _sensor_cases() -> list[FaultCase]:
                     quick=(channel, kind) == ("temperature", "nan"),
                 )
             )
+    cases.append(
+        FaultCase(
+            "temperature-glitch",
+            2,
+            "one 1e+06 degC sample in T_F at feed + 9 s (a corrupted TMS frame: no "
+            "thermocouple reads it)",
+            Expectation(
+                behaviour="dropped as implausible by both MPCs and the T_J estimator like a "
+                "NaN; weld undisturbed",
+                holds=False,
+                kpis=True,
+            ),
+            faults="temperature:spike:9:0:1e+06",
+            quick=True,
+        )
+    )
     cases += [
         FaultCase(
             "temperature-frozen",

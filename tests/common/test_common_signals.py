@@ -1,0 +1,18 @@
+"""Shared signal helpers (fpj_common.signals) that the packages use alike."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from fpj_common.signals import THERMOCOUPLE_RANGE_C, plausible_temperature
+
+
+def test_plausible_temperatures_are_finite_and_within_the_thermocouples_range() -> None:
+    low, high = THERMOCOUPLE_RANGE_C
+    assert (low, high) == (-200.0, 1372.0)  # type K, IEC 60584-1
+    values = [240.0, low, high, high + 0.1, low - 0.1, 1e6, -math.inf, math.inf, math.nan]
+    ok = plausible_temperature(values)
+    assert ok.tolist() == [True, True, True, False, False, False, False, False, False]
+    assert plausible_temperature(np.zeros((2, 3))).shape == (2, 3)
