@@ -45,3 +45,47 @@ def test_the_same_error_while_the_context_is_valid_is_a_crash(
     with pytest.raises(RuntimeError, match="context is not valid"):
         node_main.run_node(_node, ["--ros-args"])
     assert not rclpy.ok()  # cleaned up all the same
+
+
+def test_sigusr1_prints_the_stacks_of_a_running_node_and_sigint_still_stops_it(
+    tmp_path: Any,
+) -> None:
+    """``kill -USR1``: where a node is (every thread's stack on stderr); it runs on."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    script = (
+        "import rclpy\n"
+        "from fpj_common.node_main import run_node\n"
+        "def factory():\n"
+        "    node = rclpy.create_node('usr1_test')\n"
+        "    print('ready', flush=True)  # after run_node registered SIGUSR1\n"
+        "    return node\n"
+        "run_node(factory, ['--ros-args'])\n"
+    )
+    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    log = tmp_path / "node.log"
+    with log.open("w") as out:
+        proc = subprocess.Popen(
+            [sys.executable, "-c", script], stdout=out, stderr=subprocess.STDOUT, env=env
+        )
+        try:
+            deadline = time.monotonic() + 60.0
+            while "ready" not in log.read_text() and time.monotonic() < deadline:
+                assert proc.poll() is None, log.read_text()
+                time.sleep(0.1)
+            time.sleep(0.5)  # spinning
+            proc.send_signal(signal.SIGUSR1)
+            time.sleep(1.0)
+            assert proc.poll() is None  # still running
+            proc.send_signal(signal.SIGINT)
+            assert proc.wait(timeout=15) == 0
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+    text = log.read_text()
+    assert "Current thread" in text or "Thread 0x" in text
+    assert "node_main.py" in text  # the main thread spins inside run_node

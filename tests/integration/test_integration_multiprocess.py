@@ -124,6 +124,8 @@ def test_short_weld_with_every_node_in_its_own_process(
             try:
                 codes.append(proc.wait(timeout=15))
             except subprocess.TimeoutExpired:
+                proc.send_signal(signal.SIGUSR1)  # run_node: its stacks into its log
+                time.sleep(1.0)
                 proc.kill()
                 codes.append("killed")
         for log in logs:

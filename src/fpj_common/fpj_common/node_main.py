@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import faulthandler
+import signal
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -17,6 +19,8 @@ from fpj_common.dds import use_fpj_dds_profiles
 def run_node(node_factory: Callable[[], Node], args: Sequence[str] | None = None) -> None:
     """Initialise rclpy, spin the node until Ctrl-C or shutdown, then clean up.
 
+    ``SIGUSR1`` prints every thread's Python stack on stderr and lets the node run on.
+
     A node that refuses to start (a bad parameter: ``ValueError``, which every fpj error is,
     or an rclpy parameter error) prints one line ``<executable>: error: <reason>`` on stderr,
     no traceback, and the process exits with 2.
@@ -26,6 +30,10 @@ def run_node(node_factory: Callable[[], Node], args: Sequence[str] | None = None
         args: command line arguments (``--ros-args ...``); ``None`` takes ``sys.argv``.
     """
     use_fpj_dds_profiles()
+    if hasattr(signal, "SIGUSR1"):
+        # `kill -USR1 <pid>`: every thread's Python stack on stderr, the node keeps running;
+        # what a node that does not stop (or hangs) is doing, on a machine as in a test
+        faulthandler.register(signal.SIGUSR1, all_threads=True)
     rclpy.init(args=args)
     node: Node | None = None
     refused = ""
