@@ -7,7 +7,7 @@ Usage (in the workspace, ``source scripts/env.sh``)::
     python scripts/calibrate_plant.py --friction-velocity-coeff 0.6 --friction-reference-rpm 150
     python scripts/calibrate_plant.py --disturbances DIR  # friction variation, tool run-out
     python scripts/calibrate_plant.py --disturbances DIR --friction-correlation-mm 5
-    python scripts/calibrate_plant.py --disturbances DIR --friction-temperature-scale-k 100
+    python scripts/calibrate_plant.py --disturbances DIR --friction-temperature-scale-k 150
     python scripts/calibrate_plant.py --table3-weight 3 --rounds 3 --max-evaluations 60
         # Table 3 in the objective too, Table 2 as a band (docs/sim.md, Result)
     python scripts/calibrate_plant.py --derive            # derive the other rows again only
